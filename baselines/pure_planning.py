@@ -1,0 +1,25 @@
+"""Pure Planning: SLAP's abstract planner and online execution with the given options only."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from slap_bench.harness.method import Method, RunContext, evaluate_planner
+from slap_bench.planning.planner import AbstractPlanner, Episode
+
+
+class PurePlanning(Method):
+    name = "pure_planning"
+    needs_training = False
+    description = "abstract planning graph + path-dependent Dijkstra over the given options, no learning"
+
+    def train(self, ctx: RunContext) -> dict[str, Any]:
+        return {}
+
+    def evaluate(
+        self, ctx: RunContext, task_seeds: list[int], video_dir: Path | None = None, num_videos: int = 0
+    ) -> list[Episode]:
+        system = ctx.system_factory()
+        planner = AbstractPlanner(system, ctx.preset.slap.planner)
+        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress)

@@ -1,0 +1,106 @@
+"""Objects, batched object-centric states and ground atoms: the vocabulary every other layer speaks."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import torch
+
+
+@dataclass(frozen=True, order=True)
+class Object:
+    """A named, typed object of a task (e.g. ``Object("block0", "block")``)."""
+
+    name: str
+    type: str
+
+    def __str__(self) -> str:
+        return self.name
+
+
+@dataclass(frozen=True, order=True)
+class GroundAtom:
+    """A predicate applied to objects, e.g. ``On(block0, table)``. An abstract state is a set of these."""
+
+    predicate: str
+    objects: tuple[Object, ...]
+
+    def __str__(self) -> str:
+        return f"{self.predicate}({', '.join(o.name for o in self.objects)})"
+
+    def substitute(self, mapping: dict[Object, Object]) -> GroundAtom:
+        """The atom with every object replaced by its image under ``mapping`` (unmapped objects kept)."""
+        return GroundAtom(self.predicate, tuple(mapping.get(o, o) for o in self.objects))
+
+
+AbstractState = frozenset[GroundAtom]
+
+
+def format_atoms(atoms: Iterable[GroundAtom]) -> list[str]:
+    """Sorted string form of a set of atoms (stable across runs, used in files and logs)."""
+    return sorted(str(a) for a in atoms)
+
+
+@dataclass
+class ObjectCentricState:
+    """A batch of object-centric states.
+
+    ``features[type]`` has shape ``(B, n_type, F_type)``: row ``j`` belongs to ``objects_of(type)[j]``.
+    Types without features (e.g. a fixed surface) have ``F_type == 0``. All tensors share one device.
+    """
+
+    objects: tuple[Object, ...]
+    features: dict[str, torch.Tensor]
+    feature_names: dict[str, tuple[str, ...]]
+    _by_type: dict[str, list[Object]] = field(init=False, repr=False)
+    _row: dict[Object, int] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._by_type = {}
+        for obj in self.objects:
+            self._by_type.setdefault(obj.type, []).append(obj)
+        self._row = {o: i for objs in self._by_type.values() for i, o in enumerate(objs)}
+        for type_name, objs in self._by_type.items():
+            tensor = self.features[type_name]
+            names = self.feature_names[type_name]
+            if tensor.ndim != 3 or tensor.shape[1] != len(objs) or tensor.shape[2] != len(names):
+                raise ValueError(
+                    f"features[{type_name!r}] has shape {tuple(tensor.shape)}, expected "
+                    f"(B, {len(objs)}, {len(names)}) for objects {[o.name for o in objs]}"
+                )
+
+    @property
+    def batch_size(self) -> int:
+        return next(iter(self.features.values())).shape[0]
+
+    def objects_of(self, type_name: str) -> list[Object]:
+        return list(self._by_type.get(type_name, []))
+
+    def row(self, obj: Object) -> int:
+        """Index of ``obj`` within the rows of its type."""
+        return self._row[obj]
+
+    def vector(self, obj: Object) -> torch.Tensor:
+        """Features of one object, shape ``(B, F_type)``."""
+        return self.features[obj.type][:, self._row[obj]]
+
+    def get(self, obj: Object, feature: str) -> torch.Tensor:
+        """One named feature of one object, shape ``(B,)``."""
+        return self.vector(obj)[:, self.feature_names[obj.type].index(feature)]
+
+    def column(self, type_name: str, feature: str) -> torch.Tensor:
+        """One named feature of every object of a type, shape ``(B, n_type)``."""
+        return self.features[type_name][:, :, self.feature_names[type_name].index(feature)]
+
+    def object(self, name: str) -> Object:
+        for obj in self.objects:
+            if obj.name == name:
+                return obj
+        raise KeyError(f"no object named {name!r}; objects are {[o.name for o in self.objects]}")
+
+    def projection(self, objects: Sequence[Object]) -> torch.Tensor:
+        """Concatenated features of ``objects`` in the given order, shape ``(B, sum F)``."""
+        if not objects:
+            return torch.zeros(self.batch_size, 0)
+        return torch.cat([self.vector(o) for o in objects], dim=1)

@@ -1,0 +1,135 @@
+"""The per-environment bundle that SLAP and every baseline program against."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Iterable, Sequence
+from functools import cached_property
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from slap_bench.abstractions.operators import GroundOperator, PlanningDomain
+from slap_bench.abstractions.predicates import AtomTable, Predicate
+from slap_bench.abstractions.skills import Skill
+from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState
+
+
+class SlapEnv(Protocol):
+    """What a simulator must offer (ManiSkill-style, batched: every array has a leading env dim)."""
+
+    num_envs: int
+    single_action_space: gym.spaces.Box
+
+    def reset(self, seed: Any = None, options: dict | None = None) -> tuple[Any, dict]: ...
+
+    def step(self, action: np.ndarray) -> tuple[Any, Any, Any, Any, dict]: ...
+
+    def get_state(self) -> np.ndarray: ...
+
+    def set_state(self, state: np.ndarray) -> None: ...
+
+    def evaluate(self) -> dict[str, Any]: ...
+
+    def render(self) -> np.ndarray: ...
+
+
+class System(ABC):
+    """Env factory, types, predicates, operators, skills, goal, policy features and state save/restore.
+
+    One ``System`` describes one task configuration (its env kwargs fix the objects). Simulator states
+    are opaque ``float64`` vectors of shape ``(state_dim,)`` per env (``get_state`` gives ``(N, state_dim)``);
+    restoring one and stepping is the canonical way to simulate from it.
+    """
+
+    name: str
+    domain: PlanningDomain
+    predicates: tuple[Predicate, ...]
+    robot_type: str
+    max_episode_steps: int
+    env_kwargs: dict[str, Any]
+
+    # ---- to implement per environment -------------------------------------------------------------
+    @abstractmethod
+    def make_env(self, num_envs: int = 1, render: bool = False) -> SlapEnv:
+        """A fresh simulator for this task configuration (``render``: able to return RGB frames)."""
+
+    @property
+    @abstractmethod
+    def objects(self) -> tuple[Object, ...]:
+        """All objects of a task, in a fixed order."""
+
+    @abstractmethod
+    def perceive(self, env: SlapEnv) -> ObjectCentricState:
+        """Batched object-centric state of ``env``."""
+
+    @abstractmethod
+    def goal(self) -> AbstractState:
+        """Atoms that every goal abstract state contains."""
+
+    @abstractmethod
+    def skill(self, operator_name: str) -> Skill:
+        """A fresh instance of the skill implementing ``operator_name``."""
+
+    # ---- shared machinery ---------------------------------------------------------------------------
+    @cached_property
+    def atom_table(self) -> AtomTable:
+        self.domain.check_predicates(self.predicates)
+        return AtomTable(self.predicates, self.objects)
+
+    @cached_property
+    def ground_operators(self) -> tuple[GroundOperator, ...]:
+        return self.domain.ground_all(self.objects)
+
+    @property
+    def action_space(self) -> gym.spaces.Box:
+        """The one action space of this env: skills, shortcut policies and baselines all use it."""
+        return self._action_space
+
+    @cached_property
+    def _action_space(self) -> gym.spaces.Box:
+        return self.make_env(1).single_action_space
+
+    def abstract(self, state: ObjectCentricState) -> list[AbstractState]:
+        return self.atom_table.abstract(state)
+
+    def atom_masks(self, state: ObjectCentricState) -> torch.Tensor:
+        """``(B, n_atoms)`` truth table of all ground atoms."""
+        return self.atom_table.evaluate(state)
+
+    def reset(self, env: SlapEnv, seed: int | Sequence[int]) -> None:
+        """Reset ``env`` to the task(s) of ``seed`` and take the env's settle step if it needs one."""
+        env.reset(seed=seed)
+
+    def get_state(self, env: SlapEnv) -> np.ndarray:
+        return np.asarray(env.get_state(), dtype=np.float64).copy()
+
+    def set_state(self, env: SlapEnv, states: np.ndarray) -> None:
+        states = np.asarray(states, dtype=np.float64)
+        if states.ndim == 1:
+            states = np.broadcast_to(states, (env.num_envs, states.shape[0]))
+        env.set_state(np.ascontiguousarray(states))
+
+    def policy_objects(self, relevant: Iterable[Object]) -> list[Object]:
+        """Objects whose features a shortcut policy observes: the robot, then the relevant objects with
+        features, sorted by (type, name). Featureless objects (fixed surfaces) carry no information."""
+        robots = [o for o in self.objects if o.type == self.robot_type]
+        others = sorted({o for o in relevant if o.type != self.robot_type and self.feature_dim(o.type) > 0})
+        return robots + others
+
+    def feature_dim(self, type_name: str) -> int:
+        return len(self.feature_names.get(type_name, ()))
+
+    @property
+    @abstractmethod
+    def feature_names(self) -> dict[str, tuple[str, ...]]:
+        """Names of the per-type features that ``perceive`` fills in (policy observations use all)."""
+
+    def relevant_objects(self, atoms: Iterable[GroundAtom]) -> set[Object]:
+        return {o for atom in atoms for o in atom.objects}
+
+    def describe(self) -> dict[str, Any]:
+        """Plain-data description for results files."""
+        return {"name": self.name, "env_kwargs": dict(self.env_kwargs), "objects": [o.name for o in self.objects]}

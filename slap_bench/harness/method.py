@@ -1,0 +1,72 @@
+"""The interface every method (SLAP and each baseline) implements for the harness."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tqdm.auto import tqdm
+
+from slap_bench.abstractions.system import System
+from slap_bench.harness.presets import Preset
+from slap_bench.harness.video import VideoRecorder
+from slap_bench.planning.planner import AbstractPlanner, Episode
+
+
+@dataclass
+class RunContext:
+    """One (method, env, preset, training seed) run."""
+
+    env_name: str
+    preset: Preset
+    system_factory: Callable[[], System]
+    train_seeds: list[int]
+    seed: int
+    out_dir: Path
+    workers: int = 1
+    progress: bool = True
+
+
+class Method(ABC):
+    name: str
+    needs_training: bool = True
+    description: str = ""
+
+    @abstractmethod
+    def train(self, ctx: RunContext) -> dict[str, Any]:
+        """Train what is missing under ``ctx.out_dir`` (or load it); return a plain-data report."""
+
+    @abstractmethod
+    def evaluate(
+        self, ctx: RunContext, task_seeds: list[int], video_dir: Path | None = None, num_videos: int = 0
+    ) -> list[Episode]:
+        """Run one evaluation episode per task seed."""
+
+
+def evaluate_planner(
+    planner: AbstractPlanner,
+    system: System,
+    task_seeds: list[int],
+    label: str,
+    video_dir: Path | None = None,
+    num_videos: int = 0,
+    progress: bool = True,
+) -> list[Episode]:
+    """Episodes of a planner-based method; the first ``num_videos`` are recorded to ``video_dir``."""
+    episodes = []
+    for i, seed in enumerate(tqdm(task_seeds, desc=f"eval {label}", disable=not progress, leave=False)):
+        record = video_dir is not None and i < num_videos
+        env = system.make_env(1, render=record)
+        recorder = VideoRecorder(video_dir / f"{label}_task{seed}.mp4") if record else None
+        hook = recorder.capture if recorder is not None else None
+        if recorder is not None:
+            system.reset(env, seed)
+            recorder.capture(env, "start")
+        episodes.append(planner.solve(env, seed, on_step=hook))
+        if recorder is not None:
+            recorder.save()
+    return episodes
+

@@ -1,0 +1,54 @@
+"""Method registry: harness name -> implementation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from tqdm.auto import tqdm
+
+from slap_bench import slap
+from slap_bench.baselines.pure_planning import PurePlanning
+from slap_bench.harness.method import Method, RunContext, evaluate_planner
+from slap_bench.planning.planner import Episode
+
+
+class Slap(Method):
+    name = "slap"
+    description = "Shortcut Learning for Abstract Planning: given options + PPO shortcuts, planned with Dijkstra"
+
+    def library_dir(self, ctx: RunContext) -> Path:
+        return ctx.out_dir / "shortcuts"
+
+    def train(self, ctx: RunContext) -> dict[str, Any]:
+        bar = tqdm(desc="train shortcuts", disable=not ctx.progress, leave=False)
+
+        def progress(stage: str, done: int, total: int) -> None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+        report = slap.train(
+            ctx.system_factory, ctx.preset.slap, ctx.train_seeds, self.library_dir(ctx), ctx.seed, ctx.workers,
+            progress,
+        )
+        bar.close()
+        return {
+            "candidates": report.candidates,
+            "pruned": report.pruned,
+            "learned": report.learned,
+            "env_steps": report.env_steps,
+            "wall_clock_s": {k: round(v, 2) for k, v in report.wall_clock_s.items()},
+            "resumed": report.resumed,
+            "shortcuts": report.shortcuts,
+        }
+
+    def evaluate(
+        self, ctx: RunContext, task_seeds: list[int], video_dir: Path | None = None, num_videos: int = 0
+    ) -> list[Episode]:
+        system = ctx.system_factory()
+        planner = slap.make_planner(system, ctx.preset.slap, self.library_dir(ctx))
+        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress)
+
+
+METHODS: dict[str, Method] = {m.name: m for m in (Slap(), PurePlanning())}

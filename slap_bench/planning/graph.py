@@ -1,0 +1,99 @@
+"""Top level of the abstract planning graph: BFS over abstract states with the given operators."""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from slap_bench.abstractions.operators import GroundOperator
+from slap_bench.abstractions.skills import Controller
+from slap_bench.abstractions.structs import AbstractState
+
+
+@dataclass(eq=False)
+class Edge:
+    """A directed edge: a given option (``operator``) or a learned shortcut between two nodes.
+
+    ``make_controller`` builds a fresh controller that drives the env from the source node's states
+    towards the target node's abstract state.
+    """
+
+    source: int
+    target: int
+    label: str
+    make_controller: Callable[[], Controller] = field(repr=False)
+    operator: GroundOperator | None = None
+    is_shortcut: bool = False
+    shortcut_id: str | None = None
+
+
+@dataclass
+class PlanningGraph:
+    """Nodes are abstract states with ids in BFS order; edges are options and shortcuts."""
+
+    nodes: list[AbstractState] = field(default_factory=list)
+    node_ids: dict[AbstractState, int] = field(default_factory=dict)
+    edges: list[Edge] = field(default_factory=list)
+    out_edges: dict[int, list[Edge]] = field(default_factory=dict)
+    goal_nodes: set[int] = field(default_factory=set)
+
+    def add_node(self, atoms: AbstractState) -> int:
+        if atoms not in self.node_ids:
+            self.node_ids[atoms] = len(self.nodes)
+            self.nodes.append(atoms)
+            self.out_edges[self.node_ids[atoms]] = []
+        return self.node_ids[atoms]
+
+    def add_edge(self, edge: Edge) -> None:
+        self.edges.append(edge)
+        self.out_edges[edge.source].append(edge)
+
+    def forward_edges(self, node: int) -> list[Edge]:
+        """Outgoing edges to higher node ids: the graph searched is an id-ordered DAG."""
+        return [e for e in self.out_edges[node] if e.target > node]
+
+    def has_option_edge(self, source: int, target: int) -> bool:
+        return any(e.target == target and not e.is_shortcut for e in self.out_edges[source])
+
+    def shortcut_pairs(self) -> list[tuple[int, int]]:
+        """Forward node pairs that no given option connects directly (candidate shortcuts)."""
+        return [
+            (s, t)
+            for s in range(len(self.nodes))
+            for t in range(s + 1, len(self.nodes))
+            if not self.has_option_edge(s, t)
+        ]
+
+
+def build_graph(
+    init_atoms: AbstractState,
+    goal: AbstractState,
+    ground_operators: Sequence[GroundOperator],
+    make_controller: Callable[[GroundOperator], Callable[[], Controller]],
+    max_nodes: int = 1300,
+) -> PlanningGraph:
+    """Breadth-first search from ``init_atoms`` until the first goal node is popped (or ``max_nodes``
+    nodes have been expanded). Every applicable ground operator adds an edge, also to older nodes."""
+    graph = PlanningGraph()
+    start = graph.add_node(init_atoms)
+    queue = deque([start])
+    expanded = 0
+    while queue and expanded < max_nodes:
+        node = queue.popleft()
+        atoms = graph.nodes[node]
+        if goal <= atoms:
+            graph.goal_nodes.add(node)
+            break
+        expanded += 1
+        for op in ground_operators:
+            if not op.applicable(atoms):
+                continue
+            nxt = op.apply(atoms)
+            is_new = nxt not in graph.node_ids
+            target = graph.add_node(nxt)
+            if is_new:
+                queue.append(target)
+            graph.add_edge(Edge(node, target, str(op), make_controller(op), operator=op))
+    graph.goal_nodes |= {i for i, atoms in enumerate(graph.nodes) if goal <= atoms}
+    return graph

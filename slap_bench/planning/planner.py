@@ -1,0 +1,153 @@
+"""The abstract planner shared by SLAP and Pure Planning: plan in the graph, execute online, replan."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from slap_bench.abstractions.operators import GroundOperator
+from slap_bench.abstractions.skills import Controller, SkillController
+from slap_bench.abstractions.system import SlapEnv, System
+from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
+from slap_bench.planning.search import EdgeOutcome, Plan, shortest_plan
+from slap_bench.planning.simulation import EdgeSimulator, run_controller
+
+ShortcutProvider = Callable[[PlanningGraph], list[Edge]]
+StepHook = Callable[[SlapEnv, str], None]
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """``t_eval``: steps before an edge counts as failed; ``max_replans``: online replans per episode."""
+
+    max_nodes: int = 1300
+    t_eval: int = 150
+    max_expansions_per_node: int | None = None
+    max_replans: int = 5
+
+
+@dataclass
+class Segment:
+    """One executed edge of an episode."""
+
+    label: str
+    is_shortcut: bool
+    shortcut_id: str | None
+    steps: int
+    planned_steps: int
+    reached: bool
+
+
+@dataclass
+class Episode:
+    """Outcome of one evaluation episode. ``plan_length`` counts executed env steps; a failure counts
+    the env's ``max_episode_steps``."""
+
+    task_seed: int
+    success: bool
+    plan_length: int
+    executed_steps: int
+    planning_time_s: float
+    planning_env_steps: int
+    replans: int
+    segments: list[Segment] = field(default_factory=list)
+    actions: list[np.ndarray] = field(default_factory=list)
+    graph_nodes: int = 0
+    graph_edges: int = 0
+    shortcut_edges: int = 0
+    failure: str | None = None
+
+    @property
+    def shortcuts_used(self) -> list[str]:
+        return [s.shortcut_id for s in self.segments if s.is_shortcut and s.shortcut_id is not None]
+
+
+def option_controller_factory(system: System) -> Callable[[GroundOperator], Callable[[], Controller]]:
+    def factory(op: GroundOperator) -> Callable[[], Controller]:
+        return lambda: SkillController(system.skill(op.name), op)
+
+    return factory
+
+
+class AbstractPlanner:
+    """Builds the abstract planning graph from the current state, adds shortcut edges from
+    ``shortcuts`` (none for Pure Planning), finds the cheapest plan by path-dependent Dijkstra with
+    edges simulated from restored states, and executes it online in the real env."""
+
+    def __init__(self, system: System, config: PlannerConfig, shortcuts: ShortcutProvider | None = None) -> None:
+        self.system = system
+        self.config = config
+        self.shortcuts = shortcuts
+        self.simulator = EdgeSimulator(system, config.t_eval)
+
+    def plan(self, state: np.ndarray, atoms: frozenset) -> tuple[PlanningGraph, Plan | None]:
+        system = self.system
+        graph = build_graph(
+            atoms, system.goal(), system.ground_operators, option_controller_factory(system), self.config.max_nodes
+        )
+        if self.shortcuts is not None:
+            for edge in self.shortcuts(graph):
+                graph.add_edge(edge)
+
+        def simulate(edge: Edge, start: np.ndarray, path: tuple[int, ...]) -> EdgeOutcome | None:
+            rollout = self.simulator.run(edge.make_controller(), start, graph.nodes[edge.target])
+            return EdgeOutcome(rollout.steps, rollout.end_state) if rollout.reached else None
+
+        plan = shortest_plan(graph, 0, state, simulate, self.config.max_expansions_per_node)
+        return graph, plan
+
+    def solve(self, env: SlapEnv, task_seed: int, on_step: StepHook | None = None) -> Episode:
+        """Run one episode on ``env`` (num_envs == 1), which is reset to ``task_seed`` here."""
+        system = self.system
+        system.reset(env, task_seed)
+        limit = system.max_episode_steps
+        episode = Episode(task_seed, False, limit, 0, 0.0, 0, 0)
+        sim_steps_before = self.simulator.env_steps
+        for attempt in range(self.config.max_replans + 1):
+            episode.replans = attempt
+            state = system.get_state(env)[0]
+            atoms = system.abstract(system.perceive(env))[0]
+            started = time.perf_counter()
+            graph, plan = self.plan(state, atoms)
+            episode.planning_time_s += time.perf_counter() - started
+            if attempt == 0:
+                episode.graph_nodes, episode.graph_edges = len(graph.nodes), len(graph.edges)
+                episode.shortcut_edges = sum(e.is_shortcut for e in graph.edges)
+            if plan is None:
+                episode.failure = "no plan found"
+                break
+            if self._execute(env, graph, plan, episode, on_step):
+                break
+            if episode.executed_steps >= limit:
+                episode.failure = "episode step limit reached"
+                break
+        episode.planning_env_steps = self.simulator.env_steps - sim_steps_before
+        episode.success = bool(np.asarray(env.evaluate()["success"]).reshape(-1)[0])
+        if episode.success and episode.failure is not None:
+            episode.failure = None
+        episode.plan_length = episode.executed_steps if episode.success else limit
+        return episode
+
+    def _execute(
+        self, env: SlapEnv, graph: PlanningGraph, plan: Plan, episode: Episode, on_step: StepHook | None
+    ) -> bool:
+        """Execute ``plan`` online; False when the env left the planned path (the caller replans)."""
+        for edge, outcome in zip(plan.edges, plan.outcomes, strict=True):
+            budget = min(self.config.t_eval, self.system.max_episode_steps - episode.executed_steps)
+            if budget <= 0:
+                return False
+            rollout = run_controller(
+                self.system, env, edge.make_controller(), graph.nodes[edge.target], budget, on_step=on_step
+            )
+            episode.executed_steps += rollout.steps
+            episode.actions.extend(rollout.actions)
+            episode.segments.append(
+                Segment(edge.label, edge.is_shortcut, edge.shortcut_id, rollout.steps, outcome.cost, rollout.reached)
+            )
+            if not rollout.reached:
+                episode.failure = f"left the planned path during {edge.label}"
+                return False
+        return True

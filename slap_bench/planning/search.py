@@ -1,0 +1,145 @@
+"""Bottom level of the abstract planning graph: path-dependent edge simulation and Dijkstra.
+
+Edge costs depend on the low-level state in which an edge starts, i.e. on the path that led to its
+source node. Both searches are generic over that state (``S``) and over how an edge is simulated, so
+they are tested on hand-made graphs with known answers.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass, field
+from typing import Generic, TypeVar
+
+from slap_bench.planning.graph import Edge, PlanningGraph
+
+S = TypeVar("S")
+
+
+@dataclass
+class EdgeOutcome(Generic[S]):
+    """Result of simulating one edge from one state: ``cost`` env steps ending in ``end_state``."""
+
+    cost: int
+    end_state: S
+    actions: list | None = None
+
+
+Simulate = Callable[[Edge, S, tuple[int, ...]], "EdgeOutcome[S] | None"]
+
+
+@dataclass
+class Plan(Generic[S]):
+    """The cheapest goal path found: its edges, per-edge outcomes and the total cost."""
+
+    cost: int
+    edges: list[Edge]
+    outcomes: list[EdgeOutcome[S]]
+    nodes: list[int]
+    expansions: int = 0
+    simulations: int = 0
+
+
+def shortest_plan(
+    graph: PlanningGraph,
+    start: int,
+    start_state: S,
+    simulate: Simulate,
+    max_expansions_per_node: int | None = None,
+) -> Plan[S] | None:
+    """Path-dependent Dijkstra over (node, path) labels.
+
+    Labels are popped in cost order. Each pop simulates the forward edges of its node from the state
+    that its path reached; an edge whose simulation fails is dropped for that path only. A node is
+    re-expanded when another path reaches it (each path has its own low-level state, so a costlier
+    arrival can still enable a cheaper continuation), at most ``max_expansions_per_node`` times if given.
+    The search stops as soon as the cheapest open label cannot beat the best goal path found.
+    """
+    tie = itertools.count()
+    queue: list[tuple[int, int, int, tuple[int, ...], list[Edge], list[EdgeOutcome[S]], S]] = [
+        (0, next(tie), start, (), [], [], start_state)
+    ]
+    expansions_at: dict[int, int] = {}
+    best: Plan[S] | None = None
+    expansions = simulations = 0
+    if start in graph.goal_nodes:
+        return Plan(0, [], [], [start])
+    while queue:
+        cost, _, node, path, edges, outcomes, state = heapq.heappop(queue)
+        if best is not None and cost >= best.cost:
+            break
+        if max_expansions_per_node is not None and expansions_at.get(node, 0) >= max_expansions_per_node:
+            continue
+        expansions_at[node] = expansions_at.get(node, 0) + 1
+        expansions += 1
+        here = (*path, node)
+        for edge in graph.forward_edges(node):
+            outcome = simulate(edge, state, here)
+            simulations += 1
+            if outcome is None:
+                continue
+            total = cost + outcome.cost
+            if best is not None and total >= best.cost:
+                continue
+            if edge.target in graph.goal_nodes:
+                best = Plan(total, [*edges, edge], [*outcomes, outcome], [*here, edge.target])
+                continue
+            heapq.heappush(
+                queue, (total, next(tie), edge.target, here, [*edges, edge], [*outcomes, outcome], outcome.end_state)
+            )
+    if best is not None:
+        best.expansions, best.simulations = expansions, simulations
+    return best
+
+
+@dataclass
+class Exploration(Generic[S]):
+    """Every path of the graph simulated from the initial state (training-time data collection)."""
+
+    observed_states: dict[int, list[S]] = field(default_factory=dict)
+    edge_costs: dict[tuple[tuple[int, ...], int, int], int] = field(default_factory=dict)
+    simulations: int = 0
+    truncated: bool = False
+
+
+def explore_paths(
+    graph: PlanningGraph,
+    start: int,
+    start_state: S,
+    simulate: Simulate,
+    state_key: Callable[[S], Hashable],
+    max_simulations: int | None = None,
+) -> Exploration[S]:
+    """BFS over (node, path) pairs along forward edges, simulating every edge from every path's state.
+
+    Records, per node, every distinct low-level state reached by its incoming paths (the shortcut start
+    states) and the path-dependent cost of every feasible edge. ``max_simulations`` bounds the work on
+    large graphs (``truncated`` tells whether it was hit).
+    """
+    result: Exploration[S] = Exploration()
+    seen: dict[int, set[Hashable]] = {start: {state_key(start_state)}}
+    result.observed_states[start] = [start_state]
+    frontier: list[tuple[int, tuple[int, ...], S]] = [(start, (), start_state)]
+    while frontier:
+        next_frontier = []
+        for node, path, state in frontier:
+            here = (*path, node)
+            for edge in graph.forward_edges(node):
+                if max_simulations is not None and result.simulations >= max_simulations:
+                    result.truncated = True
+                    return result
+                outcome = simulate(edge, state, here)
+                result.simulations += 1
+                if outcome is None:
+                    continue
+                result.edge_costs[(here, edge.source, edge.target)] = outcome.cost
+                key = state_key(outcome.end_state)
+                if key in seen.setdefault(edge.target, set()):
+                    continue  # an identical state continues identically: nothing new down this path
+                seen[edge.target].add(key)
+                result.observed_states.setdefault(edge.target, []).append(outcome.end_state)
+                next_frontier.append((edge.target, here, outcome.end_state))
+        frontier = next_frontier
+    return result

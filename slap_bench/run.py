@@ -1,0 +1,187 @@
+"""``python -m slap_bench.run``: train (or load) and evaluate methods on an environment's test split.
+
+Example::
+
+    python -m slap_bench.run --method slap pure_planning --env obstacle2d --seed 0 --preset default
+
+Writes ``OUT/<env>/<method>/<preset>/results.json`` (never overwriting: a new run gets ``results.1.json``)
+with one record per episode and the run's provenance, and prints a summary table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from slap_bench.harness.envs import ENVS
+from slap_bench.harness.method import RunContext
+from slap_bench.harness.methods import METHODS
+from slap_bench.harness.presets import PRESETS
+from slap_bench.harness.results import SCHEMA, episode_record, next_free_path, provenance, summarize
+from slap_bench.harness.splits import get_split, seeds_sha256
+from slap_bench.io import CorruptFileError, atomic_write_json
+
+EXIT_BAD_INPUT = 2
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid seed {text!r}: seeds are non-negative integers") from None
+    if value < 0 or value >= 2**31:
+        raise argparse.ArgumentTypeError(f"invalid seed {value}: seeds must be in [0, 2**31)")
+    return value
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid value {text!r}: expected a positive integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"invalid value {value}: expected a positive integer")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m slap_bench.run", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--method", nargs="+", required=True, choices=sorted(METHODS), metavar="METHOD",
+                        help=f"one or more of: {', '.join(sorted(METHODS))}")
+    parser.add_argument("--env", required=True, choices=sorted(ENVS), metavar="ENV",
+                        help=f"one of: {', '.join(sorted(ENVS))}")
+    parser.add_argument("--preset", default="default", metavar="PRESET",
+                        help="smoke | default | paper (see slap_bench/harness/presets.py)")
+    parser.add_argument("--seed", nargs="+", type=_seed, default=[0], metavar="S", help="training seeds")
+    parser.add_argument("--split", default="test", help="evaluation split (default: test)")
+    parser.add_argument("--task-seeds", nargs="+", type=_seed, default=None, metavar="T",
+                        help="evaluate on these task seeds instead of the split")
+    parser.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default: runs/)")
+    parser.add_argument("--workers", type=_positive, default=2, help="parallel shortcut-training processes")
+    parser.add_argument("--video", type=int, default=0, metavar="N", help="record the first N episodes to MP4")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return parser
+
+
+def _fail(parser: argparse.ArgumentParser, message: str) -> None:
+    parser.print_usage(sys.stderr)
+    print(f"{parser.prog}: error: {message}", file=sys.stderr)
+    raise SystemExit(EXIT_BAD_INPUT)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.preset not in PRESETS[args.env]:
+        _fail(parser, f"unknown preset {args.preset!r} for env {args.env}; valid presets: {sorted(PRESETS[args.env])}")
+    if len(set(args.seed)) != len(args.seed):
+        _fail(parser, f"duplicate training seeds in --seed {args.seed}")
+    if args.video < 0:
+        _fail(parser, f"--video must be >= 0, got {args.video}")
+    try:
+        split = get_split(args.env, args.split)
+    except KeyError as exc:
+        _fail(parser, str(exc.args[0]))
+    preset = PRESETS[args.env][args.preset]
+    env_spec = ENVS[args.env]
+    task_seeds = list(args.task_seeds) if args.task_seeds else list(split.task_seeds)
+    train_split = get_split(args.env, "train")
+    train_seeds = list(train_split.task_seeds[: preset.num_train_tasks])
+    if set(task_seeds) & set(train_seeds):
+        _fail(parser, f"task seeds {sorted(set(task_seeds) & set(train_seeds))} are training tasks; "
+                      f"evaluate on held-out seeds")
+    command = [Path(sys.executable).name, "-m", "slap_bench.run", *(argv if argv is not None else sys.argv[1:])]
+    summaries: dict[str, dict[str, Any]] = {}
+    per_task: dict[str, dict[int, list[int]]] = {}
+    written = []
+    try:
+        for method_name in args.method:
+            method = METHODS[method_name]
+            started_at, started = dt.datetime.now(dt.timezone.utc), time.perf_counter()
+            run_dir = args.out / args.env / method_name / args.preset
+            seeds = args.seed if method.needs_training else args.seed[:1]
+            runs = []
+            for seed in seeds:
+                ctx = RunContext(args.env, preset, env_spec.system_factory(), train_seeds, seed,
+                                 run_dir / f"seed{seed}", args.workers, not args.no_progress)
+                print(f"[{method_name}] seed {seed}: training" if method.needs_training else f"[{method_name}]",
+                      flush=True)
+                report = method.train(ctx)
+                video_dir = run_dir / f"seed{seed}" / "videos" if args.video else None
+                episodes = method.evaluate(ctx, task_seeds, video_dir, args.video)
+                records = [episode_record(e) for e in episodes]
+                runs.append({
+                    "train_seed": seed if method.needs_training else None,
+                    "train": report,
+                    "shortcut_counts": _shortcut_counts(report, records),
+                    "episodes": records,
+                    "summary": summarize(records),
+                })
+                for r in records:
+                    per_task.setdefault(method_name, {}).setdefault(r["task_seed"], []).append(r["plan_length"])
+            system = env_spec.system_factory()()
+            results = {
+                "schema": SCHEMA,
+                "method": {"name": method_name, "description": method.description, "preset": preset.name,
+                           "preset_description": preset.description, "config": _config(preset)},
+                "benchmark": {"env": args.env, "env_id": env_spec.env_id, "env_kwargs": system.env_kwargs,
+                              "max_episode_steps": system.max_episode_steps},
+                "protocol": {"split": args.split if not args.task_seeds else "custom",
+                             "split_version": split.version if not args.task_seeds else None,
+                             "task_seeds": task_seeds, "task_seeds_sha256": seeds_sha256(task_seeds),
+                             "train_task_seeds": train_seeds, "episodes_per_task": 1},
+                "runs": runs,
+                "summary": summarize([r for run in runs for r in run["episodes"]]),
+                "provenance": provenance(command, started_at, time.perf_counter() - started),
+            }
+            path = next_free_path(run_dir / "results.json")
+            atomic_write_json(path, results)
+            written.append(path)
+            summaries[method_name] = results
+    except (CorruptFileError, FileExistsError) as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    _print_table(summaries, per_task)
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+def _shortcut_counts(report: dict[str, Any], records: list[dict[str, Any]]) -> dict[str, int] | None:
+    if "candidates" not in report:
+        return None
+    used = {sid for r in records for sid in r["shortcuts_used"]}
+    return {"candidates": report["candidates"], "pruned": report["pruned"], "learned": report["learned"],
+            "used": len(used)}
+
+
+def _config(preset: Any) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    return {"num_train_tasks": preset.num_train_tasks, **asdict(preset.slap)}
+
+
+def _print_table(summaries: dict[str, dict[str, Any]], per_task: dict[str, dict[int, list[int]]]) -> None:
+    header = f"{'method':<15} {'runs':>4} {'success':>8} {'plan length':>16} {'plan time s':>11} {'shortcuts c/p/l/u':>18}"
+    print("\n" + header + "\n" + "-" * len(header))
+    for name, res in summaries.items():
+        s = res["summary"]
+        counts = [r["shortcut_counts"] for r in res["runs"] if r["shortcut_counts"]]
+        c = "/".join(str(round(statistics.fmean(x[k] for x in counts), 1)) for k in ("candidates", "pruned", "learned", "used")) if counts else "-"
+        print(f"{name:<15} {len(res['runs']):>4} {s['success_rate']:>8.0%} "
+              f"{s['plan_length_mean']:>9.1f} ± {s['plan_length_std']:<4.1f} {s['planning_time_s_mean']:>11.2f} {c:>18}")
+    if "slap" in per_task and "pure_planning" in per_task:
+        pp = {t: statistics.fmean(v) for t, v in per_task["pure_planning"].items()}
+        rel = [1 - statistics.fmean(v) / pp[t] for t, v in per_task["slap"].items() if t in pp]
+        if rel:
+            print(f"\nSLAP plan length relative to Pure Planning (paired by task): "
+                  f"{statistics.fmean(1 - r for r in rel):.2f}x  (-{statistics.fmean(rel):.0%})")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,241 @@
+"""The shortcut library on disk: candidate data, a manifest, and one policy per learned shortcut.
+
+Layout under ``root``::
+
+    data.json            candidates (atoms as strings, object types, option costs, rollout hits, pruned or not)
+    start_states.npz     start states per candidate id (loaded with allow_pickle=False)
+    manifest.json        per shortcut: status, training metrics, policy file and its sha256
+    <id>/policy.pt       torch state_dict (weights_only load), <id>/metrics.json
+
+Every file is written atomically; a training run killed at any point resumes with the finished
+shortcuts intact.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, format_atoms
+from slap_bench.abstractions.system import System
+from slap_bench.io import CorruptFileError, atomic_save_npz, atomic_write_json, sha256_file
+from slap_bench.planning.graph import Edge, PlanningGraph
+from slap_bench.shortcuts.candidates import ShortcutCandidate
+from slap_bench.shortcuts.mdp import PolicyController
+from slap_bench.shortcuts.substitution import find_substitution
+from slap_bench.shortcuts.training import load_policy
+
+FORMAT_VERSION = 1
+_ATOM = re.compile(r"^(\w+)\((.*)\)$")
+
+
+def parse_atom(text: str, types: dict[str, str]) -> GroundAtom:
+    match = _ATOM.match(text.strip())
+    if not match:
+        raise ValueError(f"not an atom: {text!r}")
+    names = [n.strip() for n in match.group(2).split(",") if n.strip()]
+    try:
+        return GroundAtom(match.group(1), tuple(Object(n, types[n]) for n in names))
+    except KeyError as exc:
+        raise ValueError(f"atom {text!r} names an object with no recorded type: {exc}") from None
+
+
+def parse_atoms(texts: list[str], types: dict[str, str]) -> AbstractState:
+    return frozenset(parse_atom(t, types) for t in texts)
+
+
+def save_candidates(
+    root: Path, candidates: list[ShortcutCandidate], kept: set[str], info: dict[str, Any], objects: tuple[Object, ...]
+) -> None:
+    types = {o.name: o.type for o in objects}
+    records = [
+        {
+            "id": c.id,
+            "source": format_atoms(c.source),
+            "target": format_atoms(c.target),
+            "add": format_atoms(c.add_effects),
+            "delete": format_atoms(c.delete_effects),
+            "task_seeds": c.task_seeds,
+            "num_start_states": int(len(c.start_states)),
+            "option_cost": c.option_cost,
+            "max_saving": c.max_saving,
+            "rollout_hits": c.rollout_hits,
+            "kept": c.id in kept,
+        }
+        for c in candidates
+    ]
+    atomic_save_npz(root / "start_states.npz", **{c.id: c.start_states for c in candidates if c.id in kept})
+    atomic_write_json(root / "data.json", {"version": FORMAT_VERSION, "object_types": types, **info, "candidates": records})
+
+
+def load_candidates(root: Path) -> tuple[list[ShortcutCandidate], set[str], dict[str, Any]]:
+    """Candidates saved by :func:`save_candidates`; kept ones carry their start states."""
+    data = read_json(root / "data.json")
+    types = data["object_types"]
+    try:
+        with np.load(root / "start_states.npz", allow_pickle=False) as npz:
+            starts = {k: npz[k] for k in npz.files}
+    except (OSError, ValueError) as exc:
+        raise CorruptFileError(f"{root / 'start_states.npz'} is unreadable ({exc}); delete {root} to rebuild it") from None
+    candidates, kept = [], set()
+    for r in data["candidates"]:
+        cand = ShortcutCandidate(
+            r["id"],
+            parse_atoms(r["source"], types),
+            parse_atoms(r["target"], types),
+            starts.get(r["id"], np.zeros((0, 0))),
+            list(r["task_seeds"]),
+            r["option_cost"],
+            r["rollout_hits"],
+            r["max_saving"],
+        )
+        candidates.append(cand)
+        if r["kept"]:
+            kept.add(r["id"])
+    return candidates, kept, data
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    try:
+        with open(path) as f:
+            data = json.load(f)
+    except FileNotFoundError:
+        raise
+    except (OSError, json.JSONDecodeError) as exc:
+        raise CorruptFileError(f"{path} is not valid JSON ({exc}); delete it (or its folder) to rebuild it") from None
+    if not isinstance(data, dict) or data.get("version") != FORMAT_VERSION:
+        raise CorruptFileError(f"{path} has an unknown format (expected version {FORMAT_VERSION})")
+    return data
+
+
+@dataclass
+class LearnedShortcut:
+    """A trained shortcut ready for planning."""
+
+    id: str
+    source: AbstractState
+    target: AbstractState
+    policy_objects: list[Object]
+    policy: Any
+    eval_success: float
+
+    @property
+    def add_effects(self) -> frozenset[GroundAtom]:
+        return self.target - self.source
+
+    @property
+    def delete_effects(self) -> frozenset[GroundAtom]:
+        return self.source - self.target
+
+
+class Manifest:
+    """``manifest.json``: one entry per shortcut the run decided to train."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self.path = root / "manifest.json"
+        if self.path.exists():
+            self.data = read_json(self.path)
+        else:
+            self.data = {"version": FORMAT_VERSION, "shortcuts": {}}
+
+    @property
+    def entries(self) -> dict[str, dict[str, Any]]:
+        return self.data["shortcuts"]
+
+    def record(self, shortcut_id: str, entry: dict[str, Any]) -> None:
+        self.entries[shortcut_id] = entry
+        atomic_write_json(self.path, self.data)
+
+    def is_done(self, shortcut_id: str) -> bool:
+        """Finished, with its policy file present and matching the recorded hash."""
+        entry = self.entries.get(shortcut_id)
+        if not entry or entry.get("status") != "done":
+            return False
+        policy = self.root / entry["policy"]
+        if not policy.exists():
+            return False
+        if sha256_file(policy) != entry["policy_sha256"]:
+            raise CorruptFileError(
+                f"checkpoint {policy} does not match the sha256 in {self.path}; "
+                f"delete {policy.parent} to retrain that shortcut"
+            )
+        return True
+
+
+def load_library(root: Path, system: System, net_arch: tuple[int, ...]) -> list[LearnedShortcut]:
+    """Every finished shortcut whose deterministic policy succeeded at least once in training eval."""
+    if not (root / "manifest.json").exists():
+        return []
+    manifest = Manifest(root)
+    types = read_json(root / "data.json")["object_types"]
+    learned = []
+    for sid, entry in sorted(manifest.entries.items()):
+        if not manifest.is_done(sid) or entry["eval_success"] <= 0.0:
+            continue
+        objects = [Object(n, types[n]) for n in entry["policy_objects"]]
+        obs_dim = sum(system.feature_dim(o.type) for o in objects)
+        try:
+            policy = load_policy(root / entry["policy"], obs_dim, system.action_space.shape[0], net_arch)
+        except Exception as exc:
+            raise CorruptFileError(f"cannot load checkpoint {root / entry['policy']}: {exc}") from None
+        learned.append(
+            LearnedShortcut(
+                sid,
+                parse_atoms(entry["source"], types),
+                parse_atoms(entry["target"], types),
+                objects,
+                policy,
+                entry["eval_success"],
+            )
+        )
+    return learned
+
+
+def shortcut_provider(
+    system: System,
+    learned: list[LearnedShortcut],
+    substitution: bool = True,
+    keep_grip: bool = False,
+    grip_index: int = -1,
+) -> Callable[[PlanningGraph], list[Edge]]:
+    """Edges for every forward non-adjacent node pair that a learned shortcut matches: exactly, or (with
+    ``substitution``) under an object substitution. At most one shortcut edge per pair: an exact match
+    wins, then the match whose effects cover most of the pair's."""
+
+    def provide(graph: PlanningGraph) -> list[Edge]:
+        edges = []
+        for s, t in graph.shortcut_pairs():
+            add, delete = graph.nodes[t] - graph.nodes[s], graph.nodes[s] - graph.nodes[t]
+            best: tuple[int, LearnedShortcut, dict[Object, Object]] | None = None
+            for sc in learned:
+                if sc.source == graph.nodes[s] and sc.target == graph.nodes[t]:
+                    best = (1 << 30, sc, {})
+                    break
+                if not substitution:
+                    continue
+                sigma = find_substitution(sc.add_effects, sc.delete_effects, add, delete)
+                if sigma is None:
+                    continue
+                score = len(sc.add_effects) + len(sc.delete_effects)
+                if best is None or score > best[0]:
+                    best = (score, sc, sigma)
+            if best is None:
+                continue
+            _, sc, sigma = best
+            objects = [sigma.get(o, o) for o in sc.policy_objects]
+            label = f"shortcut[{sc.id}]"
+
+            def make(sc: LearnedShortcut = sc, objects: list[Object] = objects, label: str = label):
+                return PolicyController(system, sc.policy, objects, label, keep_grip, grip_index)
+
+            edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id))
+        return edges
+
+    return provide

@@ -1,0 +1,133 @@
+"""The shortcut MDP and the policy controller that executes a learned shortcut.
+
+MDP of a shortcut from abstract state ``s`` to ``t``: reset to one of its start states (round-robin),
+reward −1 per step, terminate when the abstract state *equals* ``t``, truncate at ``horizon`` steps.
+The observation is the projection of the state onto the robot and the shortcut's relevant objects in a
+fixed order (see :meth:`System.policy_objects`). Actions are normalized to ``[-1, 1]^d`` and scaled to
+the env's own action box, so policies, skills and baselines share one action space. With
+``keep_grip`` the gripper dimension is not learned: it repeats the start state's grip command.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from slap_bench.abstractions.structs import AbstractState, Object, ObjectCentricState
+from slap_bench.abstractions.system import System
+
+
+def scale_action(system: System, normalized: np.ndarray) -> np.ndarray:
+    """Map ``[-1, 1]^d`` to the env's action box."""
+    space = system.action_space
+    normalized = np.clip(np.asarray(normalized, dtype=np.float64), -1.0, 1.0)
+    return (space.low + (normalized + 1.0) * 0.5 * (space.high - space.low)).astype(np.float32)
+
+
+def observe(state: ObjectCentricState, objects: Sequence[Object]) -> np.ndarray:
+    """Policy observation of env 0: the features of ``objects`` concatenated, float32 ``(obs_dim,)``."""
+    return state.projection(objects)[0].numpy().astype(np.float32)
+
+
+class ShortcutEnv(gym.Env):
+    """Single-env gymnasium MDP for one shortcut (SB3-compatible)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        system: System,
+        target: AbstractState,
+        start_states: np.ndarray,
+        policy_objects: Sequence[Object],
+        horizon: int,
+        keep_grip: bool = False,
+        grip_index: int = -1,
+    ) -> None:
+        if len(start_states) == 0:
+            raise ValueError("a shortcut MDP needs at least one start state")
+        self.system = system
+        self.env = system.make_env(1)
+        system.reset(self.env, 0)
+        self.target_mask = system.atom_table.to_mask(target)
+        self.start_states = np.asarray(start_states, dtype=np.float64)
+        self.policy_objects = list(policy_objects)
+        self.horizon = horizon
+        self.keep_grip = keep_grip
+        self.grip_index = grip_index
+        dim = sum(system.feature_dim(o.type) for o in self.policy_objects)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float32)
+        n_act = system.action_space.shape[0]
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
+        self._next_start = 0
+        self._t = 0
+        self._grip = 0.0
+        self.env_steps = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        start = self.start_states[self._next_start % len(self.start_states)]
+        self._next_start += 1
+        self.system.set_state(self.env, start)
+        self._t = 0
+        state = self.system.perceive(self.env)
+        self._grip = grip_command(self.system, state)
+        return observe(state, self.policy_objects), {}
+
+    def step(self, action: np.ndarray):
+        env_action = scale_action(self.system, action)
+        if self.keep_grip:
+            env_action[self.grip_index] = self._grip
+        self.env.step(env_action[None])
+        self._t += 1
+        self.env_steps += 1
+        state = self.system.perceive(self.env)
+        reached = bool(torch.equal(self.system.atom_table.evaluate(state)[0], self.target_mask))
+        truncated = self._t >= self.horizon and not reached
+        return observe(state, self.policy_objects), -1.0, reached, truncated, {"is_success": reached}
+
+
+def grip_command(system: System, state: ObjectCentricState) -> float:
+    """The grip command that keeps the current hold state (used when policies do not learn the grip)."""
+    robot = state.objects_of(system.robot_type)[0]
+    names = system.feature_names[system.robot_type]
+    if "grip" in names:
+        return float(state.get(robot, "grip")[0])
+    return 0.0
+
+
+class PolicyController:
+    """Runs a learned shortcut policy in an env whose objects are mapped by a substitution."""
+
+    def __init__(
+        self,
+        system: System,
+        policy: Any,
+        objects: Sequence[Object],
+        label: str,
+        keep_grip: bool = False,
+        grip_index: int = -1,
+    ) -> None:
+        self.system = system
+        self.policy = policy
+        self.objects = list(objects)
+        self.label = label
+        self.keep_grip = keep_grip
+        self.grip_index = grip_index
+        self._grip = 0.0
+
+    def reset(self, state: ObjectCentricState) -> None:
+        self._grip = grip_command(self.system, state)
+
+    def act(self, state: ObjectCentricState) -> np.ndarray:
+        obs = observe(state, self.objects)
+        with torch.no_grad():
+            normalized, _ = self.policy.predict(obs, deterministic=True)
+        action = scale_action(self.system, normalized)
+        if self.keep_grip:
+            action[self.grip_index] = self._grip
+        return action

@@ -1,0 +1,211 @@
+"""SLAP end to end: collect shortcut data on training tasks, prune, train policies, plan with them.
+
+``train`` is resumable: the candidate data and every finished policy are kept on disk, so a killed run
+picks up where it stopped. ``make_planner`` gives the evaluation planner: the given options plus every
+learned shortcut that matches a node pair (with object substitution by default).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from slap_bench.abstractions.system import System
+from slap_bench.io import atomic_write_json
+from slap_bench.planning.planner import AbstractPlanner, PlannerConfig
+from slap_bench.shortcuts.candidates import ShortcutCandidate, collect_candidates
+from slap_bench.shortcuts.library import (
+    Manifest,
+    format_atoms,
+    load_candidates,
+    load_library,
+    save_candidates,
+    shortcut_provider,
+)
+from slap_bench.shortcuts.pruning import PruningConfig, prune, rollout_hits
+from slap_bench.shortcuts.training import PPOConfig, TrainingJob, TrainingResult, train_shortcut
+
+
+@dataclass(frozen=True)
+class SlapConfig:
+    """All SLAP settings of one preset (recorded verbatim in results)."""
+
+    planner: PlannerConfig
+    pruning: PruningConfig
+    ppo: PPOConfig
+    shortcut_horizon: int
+    keep_grip: bool = False
+    substitution: bool = True
+    max_shortcuts: int = 150
+    rl_step_budget: int | None = None  # total PPO env steps over all shortcuts (None: no cap)
+    train_useless: bool = True  # False: skip shortcuts that cannot shorten any training plan (value 0)
+
+    def data_fingerprint(self, train_seeds: list[int], seed: int) -> str:
+        """What the candidate data depends on: reuse cached data only if this matches."""
+        key = {"train_seeds": train_seeds, "seed": seed, "pruning": asdict(self.pruning),
+               "t_eval": self.planner.t_eval, "max_nodes": self.planner.max_nodes}
+        return hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass
+class TrainReport:
+    candidates: int
+    pruned: int
+    learned: int
+    env_steps: dict[str, int]
+    wall_clock_s: dict[str, float]
+    shortcuts: list[dict[str, Any]] = field(default_factory=list)
+    resumed: bool = False
+
+
+def shortcut_value(cand: ShortcutCandidate, n_rollout: int) -> float:
+    """Estimated value: the plan steps it could save on the training tasks × its rollout hit rate."""
+    return float(cand.max_saving) * cand.rollout_hits / max(1, n_rollout)
+
+
+def _seed_for(seed: int, shortcut_id: str) -> int:
+    return int(hashlib.sha1(f"{seed}:{shortcut_id}".encode()).hexdigest()[:8], 16)
+
+
+def train(
+    system_factory: Callable[[], System],
+    config: SlapConfig,
+    train_seeds: list[int],
+    out_dir: Path,
+    seed: int,
+    workers: int = 1,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> TrainReport:
+    """Collect, prune and train (skipping whatever ``out_dir`` already holds)."""
+    system = system_factory()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fingerprint = config.data_fingerprint(train_seeds, seed)
+    wall: dict[str, float] = {}
+    steps: dict[str, int] = {}
+    resumed = False
+    data_file = out_dir / "data.json"
+    if data_file.exists() and json.loads(data_file.read_text()).get("fingerprint") == fingerprint:
+        candidates, kept_ids, info = load_candidates(out_dir)
+        steps.update(info["env_steps"])
+        wall.update(info["wall_clock_s"])
+        resumed = True
+    else:
+        if data_file.exists():
+            raise FileExistsError(
+                f"{out_dir} holds shortcut data made with other settings (seed, training tasks or pruning); "
+                f"use another --out or delete {out_dir}"
+            )
+        started = time.perf_counter()
+        data = collect_candidates(system, train_seeds, config.planner.t_eval, config.planner.max_nodes)
+        wall["collect"] = time.perf_counter() - started
+        steps["collect"] = data.env_steps
+        started = time.perf_counter()
+        hits, steps["prune"] = rollout_hits(system, data.candidates, config.pruning, seed)
+        wall["prune"] = time.perf_counter() - started
+        candidates = data.candidates
+        kept = prune(candidates, hits, config.pruning.k_rollout)
+        kept_ids = {c.id for c in kept}
+        save_candidates(
+            out_dir,
+            candidates,
+            kept_ids,
+            {"fingerprint": fingerprint, "env_steps": dict(steps), "wall_clock_s": dict(wall),
+             "pure_plan_costs": {str(k): v for k, v in data.pure_plan_costs.items()}},
+            system.objects,
+        )
+        candidates, kept_ids, _ = load_candidates(out_dir)  # the saved copy is what training uses
+    kept = [c for c in candidates if c.id in kept_ids]
+    kept.sort(key=lambda c: (-shortcut_value(c, config.pruning.n_rollout), c.id))
+    if not config.train_useless:
+        kept = [c for c in kept if c.max_saving > 0]
+    kept = kept[: config.max_shortcuts]
+
+    manifest = Manifest(out_dir)
+    grip_index = system.action_space.shape[0] - 1
+    jobs = []
+    budget_left = config.rl_step_budget
+    spent = sum(int(e.get("env_steps", 0)) for e in manifest.entries.values())
+    if budget_left is not None:
+        budget_left -= spent
+    for cand in kept:
+        if manifest.is_done(cand.id):
+            continue
+        if budget_left is not None and budget_left <= 0:
+            break
+        ppo = config.ppo
+        if budget_left is not None:
+            ppo = PPOConfig(**{**asdict(ppo), "total_timesteps": min(ppo.total_timesteps, budget_left)})
+            budget_left -= ppo.total_timesteps
+        jobs.append(
+            TrainingJob(
+                cand.id, system_factory, cand.target, cand.start_states,
+                system.policy_objects(cand.relevant_objects), config.shortcut_horizon, config.keep_grip,
+                grip_index, ppo, _seed_for(seed, cand.id), str(out_dir / cand.id),
+            )
+        )
+    started = time.perf_counter()
+    by_id = {c.id: c for c in kept}
+
+    def record(result: TrainingResult) -> None:
+        cand = by_id[result.shortcut_id]
+        manifest.record(
+            cand.id,
+            {
+                "status": "done",
+                "source": format_atoms(cand.source),
+                "target": format_atoms(cand.target),
+                "policy_objects": [o.name for o in system.policy_objects(cand.relevant_objects)],
+                "policy": f"{cand.id}/policy.pt",
+                "policy_sha256": result.policy_sha256,
+                "env_steps": result.env_steps,
+                "wall_clock_s": round(result.wall_clock_s, 3),
+                "train_success": result.train_success,
+                "eval_success": result.eval_success,
+                "eval_mean_length": result.eval_mean_length,
+                "stopped": result.stopped,
+                "value": shortcut_value(cand, config.pruning.n_rollout),
+                "rollout_hits": cand.rollout_hits,
+                "option_cost": cand.option_cost,
+                "max_saving": cand.max_saving,
+            },
+        )
+        if progress is not None:
+            progress("train", len([e for e in manifest.entries.values() if e["status"] == "done"]), len(kept))
+
+    if workers > 1 and len(jobs) > 1:
+        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+            for result in pool.imap_unordered(train_shortcut, jobs):
+                record(result)
+    else:
+        for job in jobs:
+            record(train_shortcut(job))
+    wall["train"] = wall.get("train", 0.0) + time.perf_counter() - started
+    steps["train"] = sum(int(e.get("env_steps", 0)) for e in manifest.entries.values())
+    learned = [e for e in manifest.entries.values() if e["status"] == "done" and e["eval_success"] > 0]
+    atomic_write_json(out_dir / "train_report.json", {"env_steps": steps, "wall_clock_s": wall})
+    return TrainReport(
+        candidates=len(candidates),
+        pruned=len(kept_ids),
+        learned=len(learned),
+        env_steps=steps,
+        wall_clock_s=wall,
+        shortcuts=[{"id": k, **v} for k, v in manifest.entries.items()],
+        resumed=resumed,
+    )
+
+
+def make_planner(system: System, config: SlapConfig, library_dir: Path | None) -> AbstractPlanner:
+    """SLAP's evaluation planner; with ``library_dir=None`` it is Pure Planning."""
+    if library_dir is None:
+        return AbstractPlanner(system, config.planner)
+    learned = load_library(library_dir, system, config.ppo.net_arch)
+    provider = shortcut_provider(
+        system, learned, config.substitution, config.keep_grip, system.action_space.shape[0] - 1
+    )
+    return AbstractPlanner(system, config.planner, provider)

@@ -1,0 +1,895 @@
+"""``SlapObstacle2D-v1``: a batched 2-D side-view block world simulated with pymunk.
+
+This is the *Obstacle 2D* environment of SLAP (Shortcut Learning for Abstract Planning). A square gripper
+must put a target block onto a target region on the floor, but one or two obstacle blocks overlap that
+region and have to be moved away first.
+
+World and units
+---------------
+Everything is axis-aligned and nothing rotates. The world is the square ``[0, 1] x [0, 1]`` (x to the
+right, y up), closed by thick static boxes: the floor (``y <= 0``), the ceiling (``y >= 1``) and the walls
+(``x <= 0`` and ``x >= 1``). All positions are box centres in world units. One env step lasts
+``STEP_DURATION`` simulated seconds (``NUM_SUBSTEPS`` physics substeps); velocities are in world units per
+simulated second.
+
+State vector (float64, shape ``(num_envs, state_dim(num_blocks))``)
+--------------------------------------------------------------------
+::
+
+    index                     meaning
+    0  GRIPPER_X_IDX          gripper centre x
+    1  GRIPPER_Y_IDX          gripper centre y
+    2  HELD_IDX               index of the held block, -1.0 if none
+    3  GRIP_IDX               last accepted grip command, clipped to [-1, 1]
+    4 + 4 * i + 0             block i centre x
+    4 + 4 * i + 1             block i centre y
+    4 + 4 * i + 2             block i velocity x (0 while held)
+    4 + 4 * i + 3             block i velocity y (0 while held)
+
+Blocks are ordered ``target_block, obstacle0, .., distractor0, ..`` (see ``Obstacle2DEnv.block_names``).
+The state vector is the *complete* simulator state: every env step is a pure function of it and of the
+action, so ``set_state(get_state())`` followed by the same actions reproduces a run bit for bit.
+
+Observation (float32, shape ``(num_envs, obs_dim(num_blocks))``)
+------------------------------------------------------------------
+``[gx, gy, holding (0.0 or 1.0), x_0, y_0, x_1, y_1, ...]`` with blocks in the same order as the state.
+
+Exact restore design
+--------------------
+Pymunk (Chipmunk) caches contacts and warm-starts the solver from the previous step's impulses, and its
+spatial index numbers shapes by insertion count, so a persistent ``Space`` makes the future depend on
+hidden history. Each env step therefore builds a fresh ``Space`` from the state vector (same insertion
+order every time, so the same shape ids and pair order), runs the substeps and reads the state back. The
+rebuild costs roughly 60-80 us per env step, which keeps a single env well above 3000 steps/s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+import pymunk
+from gymnasium import spaces
+
+__all__ = [
+    "BLOCK_SIZE",
+    "GRIPPER_SIZE",
+    "TARGET_REGION_CENTER_X",
+    "TARGET_REGION_WIDTH",
+    "FLOOR_REST_Y",
+    "GRASP_TOL_X",
+    "GRASP_TOL_Y",
+    "GRASP_MAX_SPEED",
+    "GOAL_TOL_X",
+    "REST_TOL_Y",
+    "MAX_DELTA",
+    "COLLISION_TOL",
+    "MIN_GAP",
+    "WORLD_MIN",
+    "WORLD_MAX",
+    "GRIPPER_X_IDX",
+    "GRIPPER_Y_IDX",
+    "HELD_IDX",
+    "GRIP_IDX",
+    "BLOCK_OFFSET",
+    "BLOCK_STRIDE",
+    "ENV_ID",
+    "Obstacle2DEnv",
+    "block_names_for",
+    "block_slice",
+    "obs_dim",
+    "sample_initial_state",
+    "simulate_step",
+    "state_dim",
+]
+
+ENV_ID = "SlapObstacle2D-v1"
+
+# ---------------------------------------------------------------------------------------------------------
+# Geometry (world units)
+# ---------------------------------------------------------------------------------------------------------
+WORLD_MIN = 0.0
+WORLD_MAX = 1.0
+BLOCK_SIZE = 0.2
+GRIPPER_SIZE = 0.2
+TARGET_REGION_CENTER_X = 0.5
+TARGET_REGION_WIDTH = 0.2
+FLOOR_REST_Y = BLOCK_SIZE / 2.0  # centre y of a block resting on the floor
+WALL_THICKNESS = 0.5
+
+# ---------------------------------------------------------------------------------------------------------
+# Action, grasp, goal and collision tolerances
+# ---------------------------------------------------------------------------------------------------------
+MAX_DELTA = 0.1  # max |dx|, |dy| of the gripper per env step
+GRASP_TOL_X = 0.01  # |block.x - gripper.x| allowed for a grasp
+GRASP_TOL_Y = 0.01  # |block_top - gripper_bottom| allowed for a grasp
+GRASP_MAX_SPEED = 0.1  # a block moving faster than this (units / s) cannot be grasped
+GRIP_CLOSE_THRESHOLD = 0.5  # grip > this grasps
+GRIP_OPEN_THRESHOLD = -0.5  # grip < this releases
+GOAL_TOL_X = 0.01  # |target.x - region centre| allowed for success
+REST_TOL_Y = 0.005  # |y - resting height| allowed for "resting"
+COLLISION_TOL = 0.005  # interpenetration depth above which a step is reverted
+MIN_GAP = 0.01  # min horizontal gap between blocks in sampled initial states
+
+# ---------------------------------------------------------------------------------------------------------
+# Physics
+# ---------------------------------------------------------------------------------------------------------
+STEP_DURATION = 0.1  # simulated seconds per env step
+NUM_SUBSTEPS = 10
+SUBSTEP_DT = STEP_DURATION / NUM_SUBSTEPS
+GRAVITY = 100.0  # strong gravity so that released blocks land and settle within 2 env steps
+COLLISION_SLOP = 5e-4
+# Fraction of an overlap that Chipmunk corrects per substep; converted to pymunk's per-second convention.
+OVERLAP_CORRECTION_PER_SUBSTEP = 0.5
+COLLISION_BIAS = (1.0 - OVERLAP_CORRECTION_PER_SUBSTEP) ** (1.0 / SUBSTEP_DT)
+SOLVER_ITERATIONS = 10
+# Overlap projection (see ``simulate_step``): near-zero-duration solver passes without gravity, each of
+# which pushes overlapping free blocks fully apart, so impacts never leave boxes deep inside each other.
+PROJECTION_PASSES = 10
+PROJECTION_DT = 1e-7
+STATIC_FRICTION = 1.0  # walls / floor; Chipmunk multiplies the two shapes' frictions
+
+# ---------------------------------------------------------------------------------------------------------
+# Task distribution
+# ---------------------------------------------------------------------------------------------------------
+TARGET_X_RANGES = ((0.1, 0.3), (0.7, 0.9))  # target block fully off the region, either side
+OBSTACLE_X_RANGE = (0.35, 0.65)  # overlaps the region by >= 0.05
+GRIPPER_INIT_X_RANGE = (0.1, 0.9)
+GRIPPER_INIT_Y_RANGE = (0.6, 0.9)
+MAX_LAYOUT_TRIES = 1000
+MAX_PLACEMENT_TRIES = 100
+VALID_NUM_OBSTACLES = (1, 2)
+VALID_NUM_DISTRACTORS = (0, 1, 2)
+
+# ---------------------------------------------------------------------------------------------------------
+# State layout
+# ---------------------------------------------------------------------------------------------------------
+GRIPPER_X_IDX = 0
+GRIPPER_Y_IDX = 1
+HELD_IDX = 2
+GRIP_IDX = 3
+BLOCK_OFFSET = 4
+BLOCK_STRIDE = 4
+
+_HALF_BLOCK = BLOCK_SIZE / 2.0
+_HALF_GRIPPER = GRIPPER_SIZE / 2.0
+_GRIPPER_GROUP = 1  # gripper and held block never collide with each other
+_KEEPALIVE: list[Any] = [None]
+_TOL_EPS = 1e-9  # slack on tolerance comparisons so that e.g. an offset of exactly 0.01 counts as 0.01
+
+
+def state_dim(num_blocks: int) -> int:
+    """Length of the state vector for ``num_blocks`` blocks."""
+    return BLOCK_OFFSET + BLOCK_STRIDE * num_blocks
+
+
+def obs_dim(num_blocks: int) -> int:
+    """Length of the observation vector for ``num_blocks`` blocks."""
+    return 3 + 2 * num_blocks
+
+
+def block_slice(i: int) -> slice:
+    """Slice of block ``i``'s ``(x, y, vx, vy)`` in the state vector."""
+    start = BLOCK_OFFSET + BLOCK_STRIDE * i
+    return slice(start, start + BLOCK_STRIDE)
+
+
+def block_names_for(num_obstacles: int, num_distractors: int) -> list[str]:
+    """Block names in state order: ``target_block, obstacle0.., distractor0..``."""
+    return (
+        ["target_block"]
+        + [f"obstacle{i}" for i in range(num_obstacles)]
+        + [f"distractor{i}" for i in range(num_distractors)]
+    )
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Geometry helpers
+# ---------------------------------------------------------------------------------------------------------
+def _box_penetration(x0: float, y0: float, x1: float, y1: float, size: float) -> float:
+    """Interpenetration depth of two axis-aligned boxes of side ``size`` (0 if they do not overlap)."""
+    ox = size - abs(x0 - x1)
+    oy = size - abs(y0 - y1)
+    if ox <= 0.0 or oy <= 0.0:
+        return 0.0
+    return ox if ox < oy else oy
+
+
+def _wall_penetration(x: float, y: float, half: float) -> float:
+    """Depth by which a box of half side ``half`` centred at ``(x, y)`` sticks out of the world."""
+    return max(
+        WORLD_MIN - (x - half),
+        (x + half) - WORLD_MAX,
+        WORLD_MIN - (y - half),
+        (y + half) - WORLD_MAX,
+        0.0,
+    )
+
+
+def _max_penetration(gx: float, gy: float, xs: list[float], ys: list[float], held: int) -> float:
+    """Largest interpenetration among gripper, blocks and world boundaries.
+
+    Args:
+        gx, gy: gripper centre.
+        xs, ys: block centres, length ``num_blocks``.
+        held: index of the held block or -1. The gripper/held-block pair touches by construction and is
+            not checked.
+
+    Returns:
+        Maximum penetration depth (>= 0).
+    """
+    worst = _wall_penetration(gx, gy, _HALF_GRIPPER)
+    n = len(xs)
+    for i in range(n):
+        xi, yi = xs[i], ys[i]
+        pen = _wall_penetration(xi, yi, _HALF_BLOCK)
+        if pen > worst:
+            worst = pen
+        if i != held:
+            pen = _box_penetration(gx, gy, xi, yi, _HALF_GRIPPER + _HALF_BLOCK)
+            if pen > worst:
+                worst = pen
+        for j in range(i + 1, n):
+            pen = _box_penetration(xi, yi, xs[j], ys[j], BLOCK_SIZE)
+            if pen > worst:
+                worst = pen
+    return worst
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Physics: one env step as a pure function of the state
+# ---------------------------------------------------------------------------------------------------------
+def _add_world_boundaries(space: pymunk.Space) -> None:
+    """Add the floor, ceiling and both walls as thick static boxes."""
+    t = WALL_THICKNESS
+    lo, hi = WORLD_MIN, WORLD_MAX
+    body = space.static_body
+    for bb in (
+        pymunk.BB(lo - t, lo - t, hi + t, lo),  # floor
+        pymunk.BB(lo - t, hi, hi + t, hi + t),  # ceiling
+        pymunk.BB(lo - t, lo - t, lo, hi + t),  # left wall
+        pymunk.BB(hi, lo - t, hi + t, hi + t),  # right wall
+    ):
+        shape = pymunk.Poly.create_box_bb(body, bb)
+        shape.friction = STATIC_FRICTION
+        shape.elasticity = 0.0
+        space.add(shape)
+
+
+def _make_box(space: pymunk.Space, body: pymunk.Body, size: float, friction: float, group: int) -> None:
+    """Attach a square shape of side ``size`` to ``body`` and add both to ``space``."""
+    shape = pymunk.Poly.create_box(body, (size, size))
+    shape.friction = friction
+    shape.elasticity = 0.0
+    if group:
+        shape.filter = pymunk.ShapeFilter(group=group)
+    space.add(body, shape)
+
+
+def _clip_target(gx: float, gy: float, dx: float, dy: float, holding: bool) -> tuple[float, float]:
+    """Commanded gripper target, clipped so the gripper (and a held block below it) stay in the world."""
+    dx = min(max(dx, -MAX_DELTA), MAX_DELTA)
+    dy = min(max(dy, -MAX_DELTA), MAX_DELTA)
+    x_lo, x_hi = WORLD_MIN + _HALF_GRIPPER, WORLD_MAX - _HALF_GRIPPER
+    y_lo = WORLD_MIN + _HALF_GRIPPER + (BLOCK_SIZE if holding else 0.0)
+    y_hi = WORLD_MAX - _HALF_GRIPPER
+    tx = min(max(gx + dx, x_lo), x_hi)
+    ty = min(max(gy + dy, y_lo), y_hi)
+    return tx, ty
+
+
+class _StepWorld:
+    """A fresh pymunk space built from one env's state row, for one env step.
+
+    The gripper (and a held block) is kinematic and moves with constant velocity ``(vgx, vgy)`` over the
+    substeps, so it pushes free blocks physically; free blocks are dynamic. Shapes are always added in the
+    same order, so Chipmunk's shape ids, pair order and solver order depend on the state row only.
+    """
+
+    def __init__(
+        self, row: list[float], vgx: float, vgy: float, held: int, block_mass: float, friction: float
+    ) -> None:
+        num_blocks = (len(row) - BLOCK_OFFSET) // BLOCK_STRIDE
+        self.held = held
+        space = pymunk.Space()
+        space.gravity = (0.0, -GRAVITY)
+        space.collision_slop = COLLISION_SLOP
+        space.collision_bias = COLLISION_BIAS
+        space.iterations = SOLVER_ITERATIONS
+        _add_world_boundaries(space)
+
+        gripper = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        gripper.position = (row[GRIPPER_X_IDX], row[GRIPPER_Y_IDX])
+        gripper.velocity = (vgx, vgy)
+        _make_box(space, gripper, GRIPPER_SIZE, 0.0, _GRIPPER_GROUP)
+
+        bodies: list[pymunk.Body] = []
+        for i in range(num_blocks):
+            k = BLOCK_OFFSET + BLOCK_STRIDE * i
+            if i == held:
+                body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+                body.position = (row[k], row[k + 1])
+                body.velocity = (vgx, vgy)
+                _make_box(space, body, BLOCK_SIZE, 0.0, _GRIPPER_GROUP)
+            else:
+                body = pymunk.Body(block_mass, math.inf)
+                body.position = (row[k], row[k + 1])
+                body.velocity = (row[k + 2], row[k + 3])
+                _make_box(space, body, BLOCK_SIZE, friction, 0)
+            bodies.append(body)
+        self.space = space
+        self.gripper = gripper
+        self.bodies = bodies
+
+    def run(self, num_substeps: int) -> None:
+        """Advance the space by ``num_substeps`` substeps of ``SUBSTEP_DT``."""
+        step = self.space.step
+        for _ in range(num_substeps):
+            step(SUBSTEP_DT)
+
+    def halt_gripper(self, tx: float, ty: float) -> None:
+        """Snap the gripper (and held block) to their exact commanded poses and stop them."""
+        self.gripper.position = (tx, ty)
+        self.gripper.velocity = (0.0, 0.0)
+        if self.held >= 0:
+            body = self.bodies[self.held]
+            body.position = (tx, ty - _HALF_GRIPPER - _HALF_BLOCK)
+            body.velocity = (0.0, 0.0)
+
+    def project_overlaps(self) -> None:
+        """Resolve interpenetrations by position correction only (the gripper must be halted first).
+
+        Runs ``PROJECTION_PASSES`` solver passes of ``PROJECTION_DT`` with gravity off and full overlap
+        correction per pass. Free blocks are pushed out of each other, the gripper and the world
+        boundaries; a block pinned between immovable boxes (gripper, held block, walls) stays overlapped.
+        """
+        space = self.space
+        space.gravity = (0.0, 0.0)
+        space.collision_bias = 0.0  # Chipmunk corrects 1 - bias**dt of the overlap per pass: all of it
+        for _ in range(PROJECTION_PASSES):
+            space.step(PROJECTION_DT)
+
+    def read_blocks(self) -> tuple[list[float], list[float], list[float], list[float]]:
+        """Block states ``(xs, ys, vxs, vys)``, lists of length ``num_blocks`` (held block: velocity 0)."""
+        xs: list[float] = []
+        ys: list[float] = []
+        vxs: list[float] = []
+        vys: list[float] = []
+        for i, body in enumerate(self.bodies):
+            p = body.position
+            xs.append(p.x)
+            ys.append(p.y)
+            if i == self.held:
+                vxs.append(0.0)
+                vys.append(0.0)
+            else:
+                v = body.velocity
+                vxs.append(v.x)
+                vys.append(v.y)
+        return xs, ys, vxs, vys
+
+
+def _find_graspable(
+    tx: float, ty: float, xs: list[float], ys: list[float], vxs: list[float], vys: list[float]
+) -> int:
+    """Index of the first block that can be grasped by a gripper at ``(tx, ty)``, or -1.
+
+    A block is graspable when it is centred under the gripper (``GRASP_TOL_X``), its top is at the
+    gripper's bottom (``GRASP_TOL_Y``), it moves slower than ``GRASP_MAX_SPEED`` and snapping it to the
+    gripper does not make it interpenetrate anything by more than ``COLLISION_TOL``.
+    """
+    gripper_bottom = ty - _HALF_GRIPPER
+    snap_y = gripper_bottom - _HALF_BLOCK
+    for i in range(len(xs)):
+        if abs(xs[i] - tx) > GRASP_TOL_X + _TOL_EPS:
+            continue
+        if abs(ys[i] + _HALF_BLOCK - gripper_bottom) > GRASP_TOL_Y + _TOL_EPS:
+            continue
+        if math.hypot(vxs[i], vys[i]) > GRASP_MAX_SPEED:
+            continue
+        snapped_x = list(xs)
+        snapped_y = list(ys)
+        snapped_x[i] = tx
+        snapped_y[i] = snap_y
+        if _max_penetration(tx, ty, snapped_x, snapped_y, i) > COLLISION_TOL:
+            continue
+        return i
+    return -1
+
+
+def simulate_step(
+    state: np.ndarray, action: np.ndarray, block_mass: float = 1.0, friction: float = 0.5
+) -> tuple[np.ndarray, bool]:
+    """Advance one env's state by one env step. Pure function: same inputs give bit-identical outputs.
+
+    1. Clip ``(dx, dy)`` and the commanded gripper position (the gripper and a held block stay inside
+       the world).
+    2. Build a fresh space from ``state`` and run ``NUM_SUBSTEPS`` substeps with the gripper moving at
+       constant velocity; snap the gripper and held block to their exact commanded poses.
+    3. Overlap check: if any two boxes (or a box and the world boundary) now interpenetrate by more than
+       ``COLLISION_TOL``, the gripper is halted and the overlaps are projected out
+       (``_StepWorld.project_overlaps``). Transient overlaps (a falling block hitting the floor or another
+       block within the last substep, a block that was pressed into the floor and then left) are removed
+       that way. Squeezes (pressing a block into the floor, a wall or another pinned block) cannot be
+       projected out, and then the whole step is reverted to ``state``. Hence every state returned by a
+       step has all interpenetrations <= ``COLLISION_TOL``.
+    4. Grasp (``grip > 0.5``, nothing held) or release (``grip < -0.5``).
+
+    Args:
+        state: (state_dim,) float64 state vector (see module docstring).
+        action: (3,) ``(dx, dy, grip)``; dx, dy are clipped to ``[-MAX_DELTA, MAX_DELTA]``, grip to [-1, 1].
+        block_mass: mass of each block.
+        friction: friction coefficient of each block.
+
+    Returns:
+        ``(next_state, collision)``: the (state_dim,) float64 next state and whether the step was reverted
+        (then ``next_state`` equals ``state``).
+    """
+    row = np.asarray(state, dtype=np.float64).tolist()
+    dx, dy, grip = np.asarray(action, dtype=np.float64).tolist()
+    if not (math.isfinite(dx) and math.isfinite(dy) and math.isfinite(grip)):
+        raise ValueError(f"action must be finite, got {tuple(action)}")
+    grip = min(max(grip, -1.0), 1.0)
+    held = int(row[HELD_IDX])
+    gx, gy = row[GRIPPER_X_IDX], row[GRIPPER_Y_IDX]
+
+    tx, ty = _clip_target(gx, gy, dx, dy, held >= 0)
+    world = _StepWorld(row, (tx - gx) / STEP_DURATION, (ty - gy) / STEP_DURATION, held, block_mass, friction)
+    world.run(NUM_SUBSTEPS)
+    world.halt_gripper(tx, ty)
+    xs, ys, vxs, vys = world.read_blocks()
+
+    if _max_penetration(tx, ty, xs, ys, held) > COLLISION_TOL:
+        world.project_overlaps()
+        xs, ys, vxs, vys = world.read_blocks()
+        squeezed = _max_penetration(tx, ty, xs, ys, held) > COLLISION_TOL
+    else:
+        squeezed = False
+    if squeezed or not all(math.isfinite(v) for v in xs + ys + vxs + vys):
+        return np.array(state, dtype=np.float64, copy=True), True
+
+    if held < 0 and grip > GRIP_CLOSE_THRESHOLD:
+        held = _find_graspable(tx, ty, xs, ys, vxs, vys)
+        if held >= 0:
+            xs[held] = tx
+            ys[held] = ty - _HALF_GRIPPER - _HALF_BLOCK
+            vxs[held] = 0.0
+            vys[held] = 0.0
+    elif held >= 0 and grip < GRIP_OPEN_THRESHOLD:
+        vxs[held] = 0.0  # released blocks start at rest and fall from the next step on
+        vys[held] = 0.0
+        held = -1
+
+    _KEEPALIVE[0] = world
+    out = [tx, ty, float(held), grip]
+    for i in range(len(xs)):
+        out.extend((xs[i], ys[i], vxs[i], vys[i]))
+    return np.array(out, dtype=np.float64), False
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Task sampling
+# ---------------------------------------------------------------------------------------------------------
+def _gap_ok(x: float, placed: list[float]) -> bool:
+    """Whether a floor block at ``x`` keeps at least ``MIN_GAP`` from all ``placed`` floor blocks."""
+    return all(abs(x - p) >= BLOCK_SIZE + MIN_GAP for p in placed)
+
+
+def _off_region_centre_ranges() -> tuple[tuple[float, float], tuple[float, float]]:
+    """Centre-x ranges where a floor block does not overlap the target region (left, right)."""
+    region_lo = TARGET_REGION_CENTER_X - TARGET_REGION_WIDTH / 2.0
+    region_hi = TARGET_REGION_CENTER_X + TARGET_REGION_WIDTH / 2.0
+    return (
+        (WORLD_MIN + _HALF_BLOCK, region_lo - _HALF_BLOCK),
+        (region_hi + _HALF_BLOCK, WORLD_MAX - _HALF_BLOCK),
+    )
+
+
+def _has_free_slot(placed: list[float]) -> bool:
+    """Whether one more floor block fits off the target region with ``MIN_GAP`` to all ``placed`` blocks."""
+    reach = BLOCK_SIZE + MIN_GAP
+    for lo, hi in _off_region_centre_ranges():
+        # Candidate centres: range ends and the points just clear of each placed block.
+        candidates = [lo, hi] + [p - reach for p in placed] + [p + reach for p in placed]
+        for c in candidates:
+            if lo - 1e-12 <= c <= hi + 1e-12 and all(abs(c - p) >= reach - 1e-12 for p in placed):
+                return True
+    return False
+
+
+def _sample_floor_x(
+    rng: np.random.Generator, ranges: Sequence[tuple[float, float]], placed: list[float]
+) -> float | None:
+    """Sample a centre x uniformly from ``ranges`` (weighted by length) keeping the gap to ``placed``."""
+    lengths = np.array([hi - lo for lo, hi in ranges])
+    probs = lengths / lengths.sum()
+    for _ in range(MAX_PLACEMENT_TRIES):
+        k = int(rng.choice(len(ranges), p=probs)) if len(ranges) > 1 else 0
+        lo, hi = ranges[k]
+        x = float(rng.uniform(lo, hi))
+        if _gap_ok(x, placed):
+            return x
+    return None
+
+
+def _sample_block_xs(rng: np.random.Generator, num_obstacles: int, num_distractors: int) -> list[float] | None:
+    """One attempt at sampling block centre xs (target, obstacles, distractors); None if it failed."""
+    side = int(rng.integers(2))
+    xs = [float(rng.uniform(*TARGET_X_RANGES[side]))]
+    for _ in range(num_obstacles):
+        x = _sample_floor_x(rng, [OBSTACLE_X_RANGE], xs)
+        if x is None:
+            return None
+        xs.append(x)
+    off_region = _off_region_centre_ranges()
+    for _ in range(num_distractors):
+        x = _sample_floor_x(rng, off_region, xs)
+        if x is None:
+            return None
+        xs.append(x)
+    if not _has_free_slot(xs):
+        return None
+    return xs
+
+
+def sample_initial_state(rng: np.random.Generator, num_obstacles: int, num_distractors: int) -> np.ndarray:
+    """Sample one initial state from the task distribution.
+
+    Args:
+        rng: the only source of randomness.
+        num_obstacles: obstacle blocks overlapping the target region.
+        num_distractors: extra blocks on the floor off the region.
+
+    Returns:
+        (state_dim,) float64 state with all blocks resting on the floor and the gripper empty.
+
+    Raises:
+        RuntimeError: if no valid layout is found within ``MAX_LAYOUT_TRIES`` attempts.
+    """
+    for _ in range(MAX_LAYOUT_TRIES):
+        xs = _sample_block_xs(rng, num_obstacles, num_distractors)
+        if xs is not None:
+            break
+    else:
+        raise RuntimeError(
+            f"could not sample a layout for num_obstacles={num_obstacles}, num_distractors={num_distractors} "
+            f"in {MAX_LAYOUT_TRIES} tries"
+        )
+    gx = float(rng.uniform(*GRIPPER_INIT_X_RANGE))
+    gy = float(rng.uniform(*GRIPPER_INIT_Y_RANGE))
+    state = np.zeros(state_dim(len(xs)), dtype=np.float64)
+    state[GRIPPER_X_IDX] = gx
+    state[GRIPPER_Y_IDX] = gy
+    state[HELD_IDX] = -1.0
+    state[GRIP_IDX] = 0.0
+    for i, x in enumerate(xs):
+        state[block_slice(i)] = (x, FLOOR_REST_Y, 0.0, 0.0)
+    ys = [FLOOR_REST_Y] * len(xs)
+    assert _max_penetration(gx, gy, xs, ys, -1) == 0.0, "sampled gripper overlaps a block"
+    return state
+
+
+def _off_region_capacity() -> int:
+    """How many blocks fit on the floor without overlapping the region, with ``MIN_GAP`` between them."""
+    total = 0
+    for lo, hi in _off_region_centre_ranges():
+        if hi >= lo:
+            total += 1 + int(math.floor((hi - lo) / (BLOCK_SIZE + MIN_GAP) + 1e-9))
+    return total
+
+
+def _check_layout_feasible(num_obstacles: int, num_distractors: int) -> None:
+    """Raise ValueError if no layout can satisfy the task distribution's constraints."""
+    # Off the region there must be room for the target, every distractor and one free slot.
+    needed = 1 + num_distractors + 1
+    capacity = _off_region_capacity()
+    if needed > capacity:
+        max_distractors = capacity - 2
+        raise ValueError(
+            f"num_distractors={num_distractors} is infeasible with num_obstacles={num_obstacles}: the floor off "
+            f"the target region holds at most {capacity} blocks of size {BLOCK_SIZE} with gap {MIN_GAP}, "
+            f"but the target block, {num_distractors} distractor(s) and one free slot need {needed}; "
+            f"valid range: 0 <= num_distractors <= {max_distractors}"
+        )
+    probe = np.random.default_rng(0)
+    for _ in range(MAX_LAYOUT_TRIES):
+        if _sample_block_xs(probe, num_obstacles, num_distractors) is not None:
+            return
+    raise ValueError(
+        f"num_obstacles={num_obstacles}, num_distractors={num_distractors} is infeasible: no valid layout "
+        f"found in {MAX_LAYOUT_TRIES} tries"
+    )
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Argument validation
+# ---------------------------------------------------------------------------------------------------------
+def _check_int(name: str, value: Any, lo: int, hi: int | None = None, choices: Sequence[int] | None = None) -> int:
+    valid = f"one of {list(choices)}" if choices is not None else f"an int in [{lo}, {hi if hi else 'inf'})"
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}={value!r} is invalid: must be {valid}")
+    value = int(value)
+    if choices is not None and value not in choices:
+        raise ValueError(f"{name}={value!r} is invalid: must be {valid}")
+    if value < lo or (hi is not None and value >= hi):
+        raise ValueError(f"{name}={value!r} is invalid: must be {valid}")
+    return value
+
+
+def _check_float(name: str, value: Any, lo: float, lo_inclusive: bool) -> float:
+    valid = f"a finite float {'>=' if lo_inclusive else '>'} {lo}"
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name}={value!r} is invalid: must be {valid}")
+    value = float(value)
+    if not math.isfinite(value) or value < lo or (value == lo and not lo_inclusive):
+        raise ValueError(f"{name}={value!r} is invalid: must be {valid}")
+    return value
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Environment
+# ---------------------------------------------------------------------------------------------------------
+class Obstacle2DEnv(gymnasium.Env):
+    """**Task:** put the target block onto the target region, after moving the obstacle block(s) off it.
+
+    A 2-D side view. A square kinematic gripper moves by at most ``MAX_DELTA`` per step in x and y and
+    can grasp a block sitting directly below it. Blocks are dynamic, fall under gravity and are pushed by
+    the gripper and by a held block. Everything is batched over ``num_envs`` (leading dimension always
+    present); each env is simulated independently.
+
+    **Randomizations** (per env, from ``np.random.default_rng(seed_i)`` only):
+
+    - the target block rests on the floor fully off the target region, centre x uniform in
+      ``[0.1, 0.3]`` or ``[0.7, 0.9]`` (side chosen at random);
+    - ``num_obstacles`` (1 or 2) obstacle blocks rest on the floor with centre x in ``[0.35, 0.65]``, so
+      each overlaps the region by at least 0.05;
+    - ``num_distractors`` blocks rest on the floor off the region;
+    - all floor blocks keep a horizontal gap >= ``MIN_GAP``, and one more block still fits on the floor
+      off the region (infeasible combinations raise ValueError in the constructor);
+    - the gripper starts empty at x uniform in ``[0.1, 0.9]``, y uniform in ``[0.6, 0.9]``.
+
+    **Action** (per env): ``(dx, dy, grip)`` in ``[-0.1, 0.1] x [-0.1, 0.1] x [-1, 1]``. The commanded
+    position is clipped so the gripper and a held block stay in the world. ``grip > 0.5`` grasps the
+    first block under the gripper (centred within ``GRASP_TOL_X``, top within ``GRASP_TOL_Y`` of the
+    gripper bottom, at rest); ``grip < -0.5`` releases the held block; otherwise the hold is unchanged.
+    A step that would make two boxes interpenetrate by more than ``COLLISION_TOL`` (e.g. pressing a
+    block into the floor or a wall) is reverted and flagged in ``info["collision"]``.
+
+    **Success:** nothing is held and the target block rests on the floor (centre y within ``REST_TOL_Y``
+    of ``FLOOR_REST_Y``) with ``|x - 0.5| <= GOAL_TOL_X``.
+
+    **Reward:** -1 every step (sparse); ``terminated`` = success, ``truncated`` = elapsed steps reached
+    ``max_episode_steps``. The env never auto-resets.
+
+    State and observation layouts are documented in the module docstring.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        num_obstacles: int = 1,
+        num_distractors: int = 0,
+        block_mass: float = 1.0,
+        friction: float = 0.5,
+        max_episode_steps: int = 100,
+        render_mode: str | None = None,
+        render_size: int = 256,
+    ) -> None:
+        self.num_envs = _check_int("num_envs", num_envs, 1)
+        self.num_obstacles = _check_int("num_obstacles", num_obstacles, 0, choices=VALID_NUM_OBSTACLES)
+        self.num_distractors = _check_int("num_distractors", num_distractors, 0, choices=VALID_NUM_DISTRACTORS)
+        self.block_mass = _check_float("block_mass", block_mass, 0.0, lo_inclusive=False)
+        self.friction = _check_float("friction", friction, 0.0, lo_inclusive=True)
+        self.max_episode_steps = _check_int("max_episode_steps", max_episode_steps, 1)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode={render_mode!r} is invalid: must be one of [None, 'rgb_array']")
+        self.render_mode = render_mode
+        self.render_size = _check_int("render_size", render_size, 16, 4097)
+        _check_layout_feasible(self.num_obstacles, self.num_distractors)
+
+        self.block_names: list[str] = block_names_for(self.num_obstacles, self.num_distractors)
+        self.num_blocks = len(self.block_names)
+        self.state_dim = state_dim(self.num_blocks)
+        self.obs_dim = obs_dim(self.num_blocks)
+
+        self.single_action_space = spaces.Box(
+            low=np.array([-MAX_DELTA, -MAX_DELTA, -1.0], dtype=np.float32),
+            high=np.array([MAX_DELTA, MAX_DELTA, 1.0], dtype=np.float32),
+            dtype=np.float32,
+        )
+        self.action_space = spaces.Box(
+            low=np.tile(self.single_action_space.low, (self.num_envs, 1)),
+            high=np.tile(self.single_action_space.high, (self.num_envs, 1)),
+            dtype=np.float32,
+        )
+        self.single_observation_space = spaces.Box(
+            low=WORLD_MIN, high=WORLD_MAX, shape=(self.obs_dim,), dtype=np.float32
+        )
+        self.observation_space = spaces.Box(
+            low=WORLD_MIN, high=WORLD_MAX, shape=(self.num_envs, self.obs_dim), dtype=np.float32
+        )
+
+        self._state = np.zeros((self.num_envs, self.state_dim), dtype=np.float64)
+        self._elapsed_steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._has_reset = False
+
+    # ------------------------------------------------------------------------------------------------
+    # Reset
+    # ------------------------------------------------------------------------------------------------
+    def _resolve_seeds(self, seed: int | Sequence[int] | None, env_idx: np.ndarray) -> list[int | None]:
+        """Per-env seeds for the envs in ``env_idx`` (int: ``seed + env index``; sequence: one per env)."""
+        if seed is None:
+            return [None] * len(env_idx)
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            return [int(seed) + int(i) for i in env_idx]
+        seeds = list(seed)
+        if len(seeds) != len(env_idx):
+            raise ValueError(
+                f"seed sequence has length {len(seeds)}, expected one seed per reset env ({len(env_idx)})"
+            )
+        return [int(s) for s in seeds]
+
+    def reset(
+        self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Sample new tasks.
+
+        Args:
+            seed: int (env ``i`` uses ``seed + i``), a sequence (one seed per reset env) or None (continue
+                each env's generator; fresh OS entropy on first use).
+            options: ``{"env_idx": [...]}`` resets only those envs (partial reset); others keep their state
+                and elapsed steps.
+
+        Returns:
+            ``(obs, info)``: obs (num_envs, obs_dim) float32; info with ``success`` (N,) bool,
+            ``collision`` (N,) bool (all False) and ``elapsed_steps`` (N,) int.
+        """
+        options = options or {}
+        if "env_idx" in options and options["env_idx"] is not None:
+            env_idx = np.asarray(options["env_idx"], dtype=np.int64).reshape(-1)
+            if env_idx.size and (env_idx.min() < 0 or env_idx.max() >= self.num_envs):
+                raise ValueError(f"options['env_idx']={env_idx.tolist()} out of range [0, {self.num_envs})")
+        else:
+            env_idx = np.arange(self.num_envs)
+        if not self._has_reset and len(env_idx) < self.num_envs:
+            raise ValueError("the first reset must reset all envs (no options['env_idx'])")
+        for i, s in zip(env_idx, self._resolve_seeds(seed, env_idx), strict=True):
+            if s is not None or self._rngs[i] is None:
+                self._rngs[i] = np.random.default_rng(s)
+            self._state[i] = sample_initial_state(self._rngs[i], self.num_obstacles, self.num_distractors)
+            self._elapsed_steps[i] = 0
+        self._has_reset = True
+        info = {
+            "success": self.evaluate()["success"],
+            "collision": np.zeros(self.num_envs, dtype=bool),
+            "elapsed_steps": self._elapsed_steps.copy(),
+        }
+        return self._get_obs(), info
+
+    # ------------------------------------------------------------------------------------------------
+    # Step
+    # ------------------------------------------------------------------------------------------------
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Advance every env by one step.
+
+        Args:
+            action: (num_envs, 3) array, or (3,) when ``num_envs == 1``.
+
+        Returns:
+            ``obs`` (N, obs_dim) float32, ``reward`` (N,) float32 (-1), ``terminated`` (N,) bool (success),
+            ``truncated`` (N,) bool, ``info`` with ``success``, ``collision`` (N,) bool and
+            ``elapsed_steps`` (N,) int.
+        """
+        if not self._has_reset:
+            raise RuntimeError("call reset() before step()")
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape == (3,) and self.num_envs == 1:
+            action = action[None]
+        if action.shape != (self.num_envs, 3):
+            raise ValueError(f"action has shape {action.shape}, expected ({self.num_envs}, 3)")
+        if not np.all(np.isfinite(action)):
+            raise ValueError("action contains non-finite values")
+
+        collision = np.zeros(self.num_envs, dtype=bool)
+        for i in range(self.num_envs):
+            self._state[i], collision[i] = simulate_step(
+                self._state[i], action[i], self.block_mass, self.friction
+            )
+        self._elapsed_steps += 1
+
+        success = self.evaluate()["success"]
+        reward = np.full(self.num_envs, -1.0, dtype=np.float32)
+        truncated = self._elapsed_steps >= self.max_episode_steps
+        info = {"success": success, "collision": collision, "elapsed_steps": self._elapsed_steps.copy()}
+        return self._get_obs(), reward, success.copy(), truncated, info
+
+    # ------------------------------------------------------------------------------------------------
+    # State, observation, evaluation
+    # ------------------------------------------------------------------------------------------------
+    def get_state(self) -> np.ndarray:
+        """Complete simulator state, (num_envs, state_dim) float64 copy."""
+        return self._state.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state from ``get_state`` ((num_envs, state_dim), or (state_dim,) when num_envs == 1).
+
+        Does not change elapsed steps.
+        """
+        state = np.array(state, dtype=np.float64, copy=True)
+        if state.shape == (self.state_dim,) and self.num_envs == 1:
+            state = state[None]
+        if state.shape != (self.num_envs, self.state_dim):
+            raise ValueError(f"state has shape {state.shape}, expected ({self.num_envs}, {self.state_dim})")
+        if not np.all(np.isfinite(state)):
+            raise ValueError("state contains non-finite values")
+        held = state[:, HELD_IDX]
+        if np.any((held != np.round(held)) | (held < -1) | (held >= self.num_blocks)):
+            raise ValueError(f"state held index {held.tolist()} must be -1 or an int in [0, {self.num_blocks})")
+        self._state = state
+        self._has_reset = True
+
+    @property
+    def elapsed_steps(self) -> np.ndarray:
+        """(num_envs,) int steps since each env's last reset (copy)."""
+        return self._elapsed_steps.copy()
+
+    def _get_obs(self) -> np.ndarray:
+        """(num_envs, obs_dim) float32 observation from the state."""
+        s = self._state
+        obs = np.empty((self.num_envs, self.obs_dim), dtype=np.float32)
+        obs[:, 0] = s[:, GRIPPER_X_IDX]
+        obs[:, 1] = s[:, GRIPPER_Y_IDX]
+        obs[:, 2] = s[:, HELD_IDX] >= 0
+        blocks = s[:, BLOCK_OFFSET:].reshape(self.num_envs, self.num_blocks, BLOCK_STRIDE)
+        obs[:, 3:] = blocks[:, :, :2].reshape(self.num_envs, 2 * self.num_blocks)
+        return obs
+
+    def evaluate(self) -> dict[str, np.ndarray]:
+        """Success per env: ``{"success": (num_envs,) bool}``."""
+        s = self._state
+        tx = s[:, BLOCK_OFFSET]
+        ty = s[:, BLOCK_OFFSET + 1]
+        nothing_held = s[:, HELD_IDX] < 0
+        on_floor = np.abs(ty - FLOOR_REST_Y) <= REST_TOL_Y + _TOL_EPS
+        on_region = np.abs(tx - TARGET_REGION_CENTER_X) <= GOAL_TOL_X + _TOL_EPS
+        return {"success": nothing_held & on_floor & on_region}
+
+    # ------------------------------------------------------------------------------------------------
+    # Rendering
+    # ------------------------------------------------------------------------------------------------
+    def render_all(self) -> np.ndarray:
+        """(num_envs, H, W, 3) uint8 images of every env."""
+        from slap_bench.tasks.obstacle2d.render import render_state
+
+        return np.stack(
+            [
+                render_state(self._state[i], self.num_obstacles, self.num_distractors, self.render_size)
+                for i in range(self.num_envs)
+            ]
+        )
+
+    def render(self) -> np.ndarray:
+        """(H, W, 3) uint8 image of env 0."""
+        from slap_bench.tasks.obstacle2d.render import render_state
+
+        return render_state(self._state[0], self.num_obstacles, self.num_distractors, self.render_size)
+
+    def close(self) -> None:
+        """Nothing to release (spaces are rebuilt per step)."""
+
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(
+        ENV_ID,
+        entry_point="slap_bench.tasks.obstacle2d.env:Obstacle2DEnv",
+        max_episode_steps=None,
+        disable_env_checker=True,
+    )

@@ -1,0 +1,296 @@
+"""The TAMP system of Obstacle 2D: objects, batched predicates, PDDL operators and closed-loop skills.
+
+Object-centric features (from the simulator state vector):
+- ``robot``  (1 object):  ``x, y, holding, grip`` (holding is 0/1; grip is the last grip command)
+- ``block``  (n objects): ``x, y, vx, vy, held``
+- ``surface`` (``table``, ``target_region``): no features; the region is fixed at x = 0.5 on the floor.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from slap_bench.abstractions.operators import GroundOperator, PlanningDomain
+from slap_bench.abstractions.predicates import Predicate
+from slap_bench.abstractions.skills import Skill
+from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState
+from slap_bench.abstractions.system import System
+from slap_bench.tasks.obstacle2d.env import (
+    BLOCK_SIZE,
+    FLOOR_REST_Y,
+    GOAL_TOL_X,
+    GRIPPER_SIZE,
+    MAX_DELTA,
+    TARGET_REGION_CENTER_X,
+    TARGET_REGION_WIDTH,
+    Obstacle2DEnv,
+)
+
+DOMAIN_FILE = Path(__file__).with_name("domain.pddl")
+
+ROBOT = Object("robot", "robot")
+TABLE = Object("table", "surface")
+TARGET_REGION = Object("target_region", "surface")
+
+REST_TOL_Y = 0.005  # a block within this of its floor height, and not held, rests on the floor
+OVERLAP_MARGIN = 0.002  # horizontal overlap below this does not count (contact noise)
+TRAVEL_MARGIN = 0.02  # clearance kept above other blocks when moving sideways
+ALIGN_TOL = 1e-5  # actions are float32: positions closer than this count as reached
+
+FEATURES = {
+    "robot": ("x", "y", "holding", "grip"),
+    "block": ("x", "y", "vx", "vy", "held"),
+    "surface": (),
+}
+
+
+# ---- predicates (each evaluates all groundings at once) --------------------------------------------
+def _resting(s: ObjectCentricState) -> torch.Tensor:
+    """(B, n_blocks): block lies on the floor and is not held."""
+    y = s.column("block", "y")
+    return (s.column("block", "held") < 0.5) & ((y - FLOOR_REST_Y).abs() < REST_TOL_Y)
+
+
+def _overlaps_region(s: ObjectCentricState) -> torch.Tensor:
+    """(B, n_blocks): a free (not held) block overlaps the region's x-extent."""
+    reach = (BLOCK_SIZE + TARGET_REGION_WIDTH) / 2 - OVERLAP_MARGIN
+    free = s.column("block", "held") < 0.5
+    return free & ((s.column("block", "x") - TARGET_REGION_CENTER_X).abs() < reach)
+
+
+def _inside_region(s: ObjectCentricState) -> torch.Tensor:
+    return _resting(s) & ((s.column("block", "x") - TARGET_REGION_CENTER_X).abs() <= GOAL_TOL_X)
+
+
+def _per_surface(s: ObjectCentricState, on_table: torch.Tensor, on_target: torch.Tensor) -> torch.Tensor:
+    """Stack per-block values for (table, target_region) into (B, n_blocks, 2) in surface order."""
+    cols = {TABLE.name: on_table, TARGET_REGION.name: on_target}
+    return torch.stack([cols[o.name] for o in s.objects_of("surface")], dim=2)
+
+
+def _on(s: ObjectCentricState) -> torch.Tensor:
+    resting = _resting(s)
+    return _per_surface(s, resting & ~_overlaps_region(s), _inside_region(s))
+
+
+def _overlap(s: ObjectCentricState) -> torch.Tensor:
+    overlap = _resting(s) & _overlaps_region(s)
+    return _per_surface(s, torch.zeros_like(overlap), overlap)
+
+
+def _overlap_count(s: ObjectCentricState) -> torch.Tensor:
+    return (_resting(s) & _overlaps_region(s)).sum(dim=1, keepdim=True)
+
+
+def _only_overlap(s: ObjectCentricState) -> torch.Tensor:
+    overlap = _resting(s) & _overlaps_region(s)
+    only = overlap & (_overlap_count(s) == 1)
+    return _per_surface(s, torch.zeros_like(only), only)
+
+
+def _shared_overlap(s: ObjectCentricState) -> torch.Tensor:
+    overlap = _resting(s) & _overlaps_region(s)
+    shared = overlap & (_overlap_count(s) > 1)
+    return _per_surface(s, torch.zeros_like(shared), shared)
+
+
+def _holding(s: ObjectCentricState) -> torch.Tensor:
+    return (s.column("block", "held") > 0.5)[:, None, :]
+
+
+def _gripper_empty(s: ObjectCentricState) -> torch.Tensor:
+    return s.column("robot", "holding") < 0.5
+
+
+def _clear(s: ObjectCentricState) -> torch.Tensor:
+    """The table is always clear; the region is clear when no free block overlaps it."""
+    blocked = _overlaps_region(s).any(dim=1)
+    return torch.stack([torch.ones_like(blocked) if o == TABLE else ~blocked for o in s.objects_of("surface")], dim=1)
+
+
+def _is_target(s: ObjectCentricState) -> torch.Tensor:
+    flags = torch.tensor([o == TARGET_REGION for o in s.objects_of("surface")])
+    return flags.expand(s.batch_size, -1)
+
+
+def _not_is_target(s: ObjectCentricState) -> torch.Tensor:
+    return ~_is_target(s)
+
+
+PREDICATES = (
+    Predicate("On", ("block", "surface"), _on),
+    Predicate("Overlap", ("block", "surface"), _overlap),
+    Predicate("OnlyOverlap", ("block", "surface"), _only_overlap),
+    Predicate("SharedOverlap", ("block", "surface"), _shared_overlap),
+    Predicate("Holding", ("robot", "block"), _holding),
+    Predicate("GripperEmpty", ("robot",), _gripper_empty),
+    Predicate("Clear", ("surface",), _clear),
+    Predicate("IsTarget", ("surface",), _is_target),
+    Predicate("NotIsTarget", ("surface",), _not_is_target),
+)
+
+
+# ---- skills -----------------------------------------------------------------------------------------
+class _MoveSkill(Skill):
+    """Shared motion: rise to a safe travel height, move across, descend; exact (kinematic gripper)."""
+
+    def _scene(self, state: ObjectCentricState) -> tuple[float, float, bool, np.ndarray, np.ndarray]:
+        robot = state.vector(ROBOT)[0].numpy()
+        blocks = state.features["block"][0].numpy()
+        return float(robot[0]), float(robot[1]), bool(robot[2] > 0.5), blocks[:, 0], blocks[:, 1:5]
+
+    def _travel_height(self, state: ObjectCentricState, holding: bool) -> float:
+        blocks = state.features["block"][0].numpy()
+        free = blocks[:, 4] < 0.5
+        top = float((blocks[free, 1] + BLOCK_SIZE / 2).max()) if free.any() else 0.0
+        below = GRIPPER_SIZE / 2 + (BLOCK_SIZE if holding else 0.0)
+        return min(top + below + TRAVEL_MARGIN, 1.0 - GRIPPER_SIZE / 2)
+
+    def _step_to(self, state: ObjectCentricState, tx: float, ty: float, finish_grip: float) -> np.ndarray:
+        gx, gy, holding, _, _ = self._scene(state)
+        travel = self._travel_height(state, holding)
+        if abs(gx - tx) > ALIGN_TOL:
+            if gy < travel - ALIGN_TOL:  # rise straight up before moving sideways
+                return np.array([0.0, np.clip(travel - gy, -MAX_DELTA, MAX_DELTA), 0.0], dtype=np.float32)
+            # above travel height: move across, descending no lower than the travel height
+            dy = np.clip(travel - gy, -MAX_DELTA, MAX_DELTA)
+            dx = np.clip(tx - gx, -MAX_DELTA, MAX_DELTA)
+            return np.array([dx, dy, 0.0], dtype=np.float32)
+        dy = np.clip(ty - gy, -MAX_DELTA, MAX_DELTA)
+        arrive = abs(ty - gy) <= MAX_DELTA
+        return np.array([0.0, dy, finish_grip if arrive else 0.0], dtype=np.float32)
+
+
+class PickSkill(_MoveSkill):
+    """Pick (from the table or from the target region): stand on the block's top, aligned, and grip."""
+
+    def __init__(self, operator_name: str) -> None:
+        self.operator_name = operator_name
+        self.block: Object | None = None
+
+    def reset(self, operator: GroundOperator, state: ObjectCentricState) -> None:
+        self.block = operator.objects[1]
+
+    def act(self, state: ObjectCentricState) -> np.ndarray:
+        assert self.block is not None
+        bx = float(state.get(self.block, "x")[0])
+        by = float(state.get(self.block, "y")[0])
+        return self._step_to(state, bx, by + BLOCK_SIZE / 2 + GRIPPER_SIZE / 2, finish_grip=1.0)
+
+
+class PlaceSkill(_MoveSkill):
+    """Place on the table (the free floor spot nearest the gripper) or in the target region; release
+    when the held block touches the floor."""
+
+    def __init__(self, operator_name: str) -> None:
+        self.operator_name = operator_name
+        self.goal_x: float | None = None
+
+    def reset(self, operator: GroundOperator, state: ObjectCentricState) -> None:
+        surface = operator.objects[-1]
+        if surface == TARGET_REGION:
+            self.goal_x = TARGET_REGION_CENTER_X
+        else:
+            self.goal_x = free_floor_spot(state, operator.objects[1])
+
+    def act(self, state: ObjectCentricState) -> np.ndarray:
+        if self.goal_x is None:  # no free spot: stay still (the edge times out and is dropped)
+            return np.zeros(3, dtype=np.float32)
+        ty = FLOOR_REST_Y + BLOCK_SIZE / 2 + GRIPPER_SIZE / 2
+        return self._step_to(state, self.goal_x, ty, finish_grip=-1.0)
+
+
+def free_floor_spot(state: ObjectCentricState, held: Object, gap: float = 0.01) -> float | None:
+    """The x on the floor, off the target region and clear of other blocks, nearest the gripper."""
+    half = BLOCK_SIZE / 2
+    lo, hi = half, 1.0 - half
+    forbidden = [(TARGET_REGION_CENTER_X - (TARGET_REGION_WIDTH / 2 + half + gap),
+                  TARGET_REGION_CENTER_X + (TARGET_REGION_WIDTH / 2 + half + gap))]
+    for block in state.objects_of("block"):
+        if block == held:
+            continue
+        x = float(state.get(block, "x")[0])
+        forbidden.append((x - BLOCK_SIZE - gap, x + BLOCK_SIZE + gap))
+    free = [(lo, hi)]
+    for a, b in forbidden:
+        free = [seg for s0, s1 in free for seg in ((s0, min(s1, a)), (max(s0, b), s1)) if seg[1] - seg[0] > 1e-9]
+    if not free:
+        return None
+    gx = float(state.get(ROBOT, "x")[0])
+    candidates = [min(max(gx, s0), s1) for s0, s1 in free]
+    return min(candidates, key=lambda x: (abs(x - gx), x))
+
+
+SKILLS = {
+    "Pick": lambda: PickSkill("Pick"),
+    "PickFromTarget": lambda: PickSkill("PickFromTarget"),
+    "PickFromSharedTarget": lambda: PickSkill("PickFromSharedTarget"),
+    "Place": lambda: PlaceSkill("Place"),
+    "PlaceInTarget": lambda: PlaceSkill("PlaceInTarget"),
+}
+
+
+# ---- the system -------------------------------------------------------------------------------------
+class Obstacle2DSystem(System):
+    """Obstacle 2D: env factory, predicates, operators, skills and goal. ``env_kwargs`` go to
+    :class:`~slap_bench.tasks.obstacle2d.env.Obstacle2DEnv` (``num_obstacles``, ``num_distractors``,
+    ``block_mass``, ``friction``, ``max_episode_steps``)."""
+
+    name = "obstacle2d"
+    robot_type = "robot"
+
+    def __init__(self, **env_kwargs: Any) -> None:
+        self.env_kwargs = dict(env_kwargs)
+        self.domain = PlanningDomain.from_file(DOMAIN_FILE)
+        self.predicates = PREDICATES
+        probe = Obstacle2DEnv(num_envs=1, **self.env_kwargs)  # validates the kwargs
+        self.block_names = list(probe.block_names)
+        self.max_episode_steps = probe.max_episode_steps
+        self._objects = (ROBOT, *(Object(n, "block") for n in self.block_names), TABLE, TARGET_REGION)
+
+    def make_env(self, num_envs: int = 1, render: bool = False) -> Obstacle2DEnv:
+        return Obstacle2DEnv(num_envs=num_envs, render_mode="rgb_array" if render else None, **self.env_kwargs)
+
+    @property
+    def objects(self) -> tuple[Object, ...]:
+        return self._objects
+
+    @property
+    def feature_names(self) -> dict[str, tuple[str, ...]]:
+        return FEATURES
+
+    def state_from_array(self, states: np.ndarray) -> ObjectCentricState:
+        """Object-centric view of simulator state vectors ``(B, state_dim)`` (see the env's layout)."""
+        s = torch.as_tensor(np.asarray(states, dtype=np.float64), dtype=torch.float32)
+        batch = s.shape[0]
+        held = s[:, 2].round().long()
+        blocks = s[:, 4:].reshape(batch, -1, 4)
+        n = blocks.shape[1]
+        held_flags = (held[:, None] == torch.arange(n)[None, :]).float()
+        robot = torch.stack([s[:, 0], s[:, 1], (held >= 0).float(), s[:, 3]], dim=1)[:, None, :]
+        return ObjectCentricState(
+            self._objects,
+            {
+                "robot": robot,
+                "block": torch.cat([blocks, held_flags[..., None]], dim=2),
+                "surface": torch.zeros(batch, 2, 0),
+            },
+            FEATURES,
+        )
+
+    def perceive(self, env: Obstacle2DEnv) -> ObjectCentricState:
+        return self.state_from_array(env.get_state())
+
+    def goal(self) -> AbstractState:
+        target = Object(self.block_names[0], "block")
+        return frozenset({GroundAtom("On", (target, TARGET_REGION)), GroundAtom("GripperEmpty", (ROBOT,))})
+
+    def skill(self, operator_name: str) -> Skill:
+        try:
+            return SKILLS[operator_name]()
+        except KeyError:
+            raise KeyError(f"no skill for operator {operator_name!r}; skills: {sorted(SKILLS)}") from None

@@ -1,0 +1,569 @@
+"""Tests for ``SlapObstacle2D-v1`` (slap_bench.tasks.obstacle2d.env)."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+
+from slap_bench.tasks.obstacle2d import env as o2d
+from slap_bench.tasks.obstacle2d.env import (
+    BLOCK_SIZE,
+    COLLISION_TOL,
+    FLOOR_REST_Y,
+    GRIPPER_SIZE,
+    MAX_DELTA,
+    REST_TOL_Y,
+    TARGET_REGION_CENTER_X,
+    TARGET_REGION_WIDTH,
+    Obstacle2DEnv,
+    block_slice,
+)
+
+REGION_LO = TARGET_REGION_CENTER_X - TARGET_REGION_WIDTH / 2
+REGION_HI = TARGET_REGION_CENTER_X + TARGET_REGION_WIDTH / 2
+GRASP_GY = FLOOR_REST_Y + BLOCK_SIZE / 2 + GRIPPER_SIZE / 2  # gripper y that touches a floor block's top
+
+
+# -------------------------------------------------------------------------------------------------------
+# Helpers
+# -------------------------------------------------------------------------------------------------------
+def make_state(env: Obstacle2DEnv, gripper: tuple[float, float], blocks: list[tuple[float, float]], held=-1):
+    """A (1, state_dim) state with blocks at rest."""
+    s = np.zeros((1, env.state_dim))
+    s[0, o2d.GRIPPER_X_IDX], s[0, o2d.GRIPPER_Y_IDX] = gripper
+    s[0, o2d.HELD_IDX] = held
+    for i, (x, y) in enumerate(blocks):
+        s[0, block_slice(i)] = (x, y, 0.0, 0.0)
+    return s
+
+
+def block_xy(env: Obstacle2DEnv, i: int, e: int = 0) -> np.ndarray:
+    return env.get_state()[e, block_slice(i)][:2]
+
+
+def step1(env: Obstacle2DEnv, dx=0.0, dy=0.0, grip=0.0):
+    return env.step(np.array([dx, dy, grip], dtype=np.float32))
+
+
+def fresh_env(**kwargs) -> Obstacle2DEnv:
+    env = Obstacle2DEnv(**kwargs)
+    env.reset(seed=0)
+    return env
+
+
+def expert_action(state: np.ndarray, plan: dict) -> np.ndarray:
+    """A scripted solver: move each obstacle to the free side (stacking them), then place the target."""
+    gx, gy, held = state[0], state[1], int(state[2])
+    n = (len(state) - 4) // 4
+    xs = [state[4 + 4 * i] for i in range(n)]
+    ys = [state[5 + 4 * i] for i in range(n)]
+    if "queue" not in plan:
+        free_x = 0.85 if xs[0] < 0.5 else 0.15
+        plan["queue"] = [(i, free_x) for i in range(1, n) if abs(xs[i] - 0.5) < 0.2] + [(0, 0.5)]
+        plan["stage"] = 0
+    if not plan["queue"]:
+        return np.zeros(3)
+    block, dest_x = plan["queue"][0]
+    travel_y = 0.8
+
+    def toward(x, y, grip=0.0):
+        return np.array([np.clip(x - gx, -MAX_DELTA, MAX_DELTA), np.clip(y - gy, -MAX_DELTA, MAX_DELTA), grip])
+
+    stage = plan["stage"]
+    if stage == 0:  # go up, then over the block
+        if abs(gx - xs[block]) > 1e-9:
+            return toward(xs[block], travel_y) if gy >= travel_y - 1e-9 else toward(gx, travel_y)
+        plan["stage"] = 1
+        stage = 1
+    if stage == 1:  # descend and grasp
+        top = ys[block] + BLOCK_SIZE / 2 + GRIPPER_SIZE / 2
+        if held == block:
+            plan["stage"] = 2
+            stage = 2
+        else:
+            return toward(gx, top, grip=1.0 if abs(gy - top) < 0.011 else 0.0)
+    if stage == 2:  # lift, carry, lower onto the floor or a stack at dest_x, release
+        if abs(gx - dest_x) > 1e-9:
+            return toward(dest_x, travel_y) if gy >= travel_y - 1e-9 else toward(gx, travel_y)
+        below = [ys[i] + BLOCK_SIZE / 2 for i in range(n) if i != block and abs(xs[i] - dest_x) < BLOCK_SIZE]
+        support = max(below, default=0.0)
+        place_gy = support + BLOCK_SIZE + GRIPPER_SIZE / 2
+        if gy - place_gy > 1e-9:
+            return toward(gx, place_gy)
+        plan["queue"].pop(0)
+        plan["stage"] = 0
+        return np.array([0.0, 0.0, -1.0])
+    raise AssertionError("unreachable")
+
+
+# -------------------------------------------------------------------------------------------------------
+# Registration and API
+# -------------------------------------------------------------------------------------------------------
+def test_registered_with_gymnasium():
+    env = gymnasium.make("SlapObstacle2D-v1", num_envs=2, num_obstacles=2)
+    assert isinstance(env.unwrapped, Obstacle2DEnv)
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (2, 3 + 2 * 3) and obs.dtype == np.float32
+    assert env.unwrapped.block_names == ["target_block", "obstacle0", "obstacle1"]
+
+
+def test_spaces_and_step_outputs():
+    env = fresh_env(num_envs=2)
+    assert env.single_action_space.shape == (3,)
+    np.testing.assert_allclose(env.single_action_space.low, [-0.1, -0.1, -1])
+    np.testing.assert_allclose(env.single_action_space.high, [0.1, 0.1, 1])
+    assert env.action_space.shape == (2, 3)
+    assert env.observation_space.shape == (2, env.obs_dim)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert obs.shape == (2, env.obs_dim) and obs.dtype == np.float32
+    assert reward.dtype == np.float32 and np.all(reward == -1.0)
+    assert terminated.dtype == bool and truncated.dtype == bool and terminated.shape == (2,)
+    assert info["success"].shape == (2,) and info["collision"].dtype == bool
+    np.testing.assert_array_equal(info["elapsed_steps"], [1, 1])
+    assert env.get_state().shape == (2, env.state_dim) and env.get_state().dtype == np.float64
+
+
+def test_observation_layout_matches_state():
+    env = fresh_env(num_obstacles=2)
+    s = env.get_state()[0]
+    obs = env._get_obs()[0]
+    np.testing.assert_allclose(obs[:3], [s[0], s[1], 0.0], atol=1e-6)
+    for i in range(env.num_blocks):
+        np.testing.assert_allclose(obs[3 + 2 * i : 5 + 2 * i], s[block_slice(i)][:2], atol=1e-6)
+
+
+def test_truncation_and_no_autoreset():
+    env = fresh_env(max_episode_steps=3)
+    for k in range(5):
+        _, _, _, truncated, info = step1(env)
+        assert truncated[0] == (k + 1 >= 3)
+        assert info["elapsed_steps"][0] == k + 1
+
+
+def test_partial_reset_only_resets_selected_envs():
+    env = Obstacle2DEnv(num_envs=3)
+    env.reset(seed=10)
+    for _ in range(3):
+        env.step(np.tile([0.05, -0.05, 0.0], (3, 1)))
+    before = env.get_state()
+    env.reset(seed=10, options={"env_idx": [1]})
+    after = env.get_state()
+    np.testing.assert_array_equal(after[[0, 2]], before[[0, 2]])
+    np.testing.assert_array_equal(env.elapsed_steps, [3, 0, 3])
+    single = Obstacle2DEnv()
+    single.reset(seed=11)  # env 1 of a seed-10 batch uses seed 11
+    np.testing.assert_array_equal(after[1], single.get_state()[0])
+
+
+def test_seed_sequence_gives_one_seed_per_env():
+    env = Obstacle2DEnv(num_envs=2)
+    env.reset(seed=[7, 7])
+    s = env.get_state()
+    np.testing.assert_array_equal(s[0], s[1])
+    with pytest.raises(ValueError, match="length"):
+        env.reset(seed=[1, 2, 3])
+
+
+# -------------------------------------------------------------------------------------------------------
+# Grasping
+# -------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("offset_x", "offset_y", "expect"),
+    [
+        (0.0, 0.0, True),
+        (0.01, 0.0, True),
+        (-0.01, 0.0, True),
+        (0.0, 0.01, True),
+        (0.02, 0.0, False),
+        (-0.02, 0.0, False),
+        (0.0, 0.02, False),
+    ],
+)
+def test_grasp_tolerance(offset_x, offset_y, expect):
+    env = fresh_env()
+    env.set_state(make_state(env, (0.2 + offset_x, GRASP_GY + offset_y), [(0.2, FLOOR_REST_Y), (0.6, 0.1)]))
+    obs, *_, info = step1(env, grip=1.0)
+    assert not info["collision"][0]
+    assert bool(obs[0, 2]) == expect
+    assert env.get_state()[0, o2d.HELD_IDX] == (0.0 if expect else -1.0)
+    if expect:  # snapped exactly under the gripper
+        g = env.get_state()[0, :2]
+        np.testing.assert_array_equal(block_xy(env, 0), [g[0], g[1] - (GRIPPER_SIZE + BLOCK_SIZE) / 2])
+
+
+def test_grasp_picks_lowest_index_and_requires_grip():
+    env = fresh_env()
+    env.set_state(make_state(env, (0.5, GRASP_GY), [(0.2, FLOOR_REST_Y), (0.5, FLOOR_REST_Y)]))
+    step1(env, grip=0.5)  # not > 0.5: no grasp
+    assert env.get_state()[0, o2d.HELD_IDX] == -1
+    step1(env, grip=0.9)
+    assert env.get_state()[0, o2d.HELD_IDX] == 1
+
+
+def test_held_block_moves_with_gripper_and_grip_keeps_hold():
+    env = fresh_env()
+    env.set_state(make_state(env, (0.2, GRASP_GY), [(0.2, FLOOR_REST_Y), (0.6, FLOOR_REST_Y)]))
+    step1(env, grip=1.0)
+    for grip in (0.0, 0.5, -0.5, 1.0):  # anything in [-0.5, 0.5] (or > 0.5) keeps the hold
+        obs, *_ = step1(env, dx=0.03, dy=0.1, grip=grip)
+        s = env.get_state()[0]
+        assert s[o2d.HELD_IDX] == 0 and obs[0, 2] == 1.0
+        np.testing.assert_allclose(block_xy(env, 0), [s[0], s[1] - 0.2], atol=1e-12)
+        np.testing.assert_array_equal(s[block_slice(0)][2:], [0.0, 0.0])
+    assert s[0] == pytest.approx(0.32) and s[1] == pytest.approx(0.7)
+
+
+@pytest.mark.parametrize("gripper_y", [GRASP_GY, 0.32, 0.55, 0.75, 0.9])
+@pytest.mark.parametrize("onto_block", [False, True])
+def test_release_falls_and_rests_within_two_steps(gripper_y, onto_block):
+    env = fresh_env()
+    if onto_block and gripper_y < 0.5:
+        gripper_y += 0.2  # start at the grasp height of the supporting block's top (or above it)
+    x = 0.5 if onto_block else 0.2
+    other = (0.5, FLOOR_REST_Y) if onto_block else (0.8, FLOOR_REST_Y)
+    env.set_state(make_state(env, (x, gripper_y), [(x, gripper_y - 0.2), other], held=0))
+    rest_y = FLOOR_REST_Y + (BLOCK_SIZE if onto_block else 0.0)
+    _, _, _, _, info = step1(env, grip=-1.0)
+    assert env.get_state()[0, o2d.HELD_IDX] == -1
+    for _ in range(2):
+        _, _, _, _, info = step1(env)
+        assert not info["collision"][0]
+    s = env.get_state()[0]
+    assert abs(s[block_slice(0)][1] - rest_y) < 0.005
+    assert abs(s[block_slice(0)][3]) < 1e-3
+    assert s[block_slice(0)][0] == pytest.approx(x, abs=1e-6)
+    assert abs(s[block_slice(1)][1] - FLOOR_REST_Y) < 0.005  # the support is not pushed into the floor
+
+
+def test_resting_blocks_stay_at_rest():
+    env = fresh_env(num_obstacles=2)
+    env.set_state(make_state(env, (0.2, 0.8), [(0.5, 0.1), (0.5, 0.3), (0.5, 0.5)]))
+    for _ in range(100):
+        _, _, _, _, info = step1(env)
+        assert not info["collision"][0]
+    for i, rest in enumerate((0.1, 0.3, 0.5)):
+        x, y, vx, vy = env.get_state()[0, block_slice(i)]
+        assert x == pytest.approx(0.5, abs=1e-9)
+        assert abs(y - rest) < 0.005 and abs(vx) < 1e-3 and abs(vy) < 1e-3
+
+
+# -------------------------------------------------------------------------------------------------------
+# Pushing and collisions
+# -------------------------------------------------------------------------------------------------------
+def test_gripper_pushes_block_horizontally():
+    env = fresh_env()
+    env.set_state(make_state(env, (0.25, 0.11), [(0.1, FLOOR_REST_Y), (0.45, FLOOR_REST_Y)]))
+    for _ in range(2):
+        _, _, _, _, info = step1(env, dx=0.1)
+        assert not info["collision"][0]
+    gx = env.get_state()[0, 0]
+    assert gx == pytest.approx(0.45)
+    x1 = block_xy(env, 1)[0]
+    assert x1 > 0.45 + 0.09  # pushed ahead of the gripper ...
+    assert x1 - gx >= 0.2 - COLLISION_TOL  # ... without interpenetration
+    assert block_xy(env, 0)[0] == pytest.approx(0.1, abs=1e-3)  # the other block is untouched
+
+
+def test_chain_push():
+    env = fresh_env(num_obstacles=2)
+    env.set_state(make_state(env, (0.1, 0.11), [(0.32, 0.1), (0.53, 0.1), (0.9, 0.1)]))
+    for _ in range(2):
+        _, _, _, _, info = step1(env, dx=0.1)
+        assert not info["collision"][0]
+    assert env.get_state()[0, 0] == pytest.approx(0.3)
+    assert block_xy(env, 0)[0] > 0.49
+    assert block_xy(env, 1)[0] > 0.69  # pushed by block 0: the gripper (right edge 0.4) never reached it
+
+
+def test_held_block_pushes_block():
+    env = fresh_env()
+    env.set_state(make_state(env, (0.1, 0.3), [(0.1, 0.1), (0.35, 0.1)], held=0))
+    for _ in range(2):
+        _, _, _, _, info = step1(env, dx=0.1)
+        assert not info["collision"][0]
+    assert block_xy(env, 0)[0] == pytest.approx(0.3)
+    assert block_xy(env, 1)[0] > 0.49
+
+
+def _assert_reverts(env: Obstacle2DEnv, action) -> None:
+    before = env.get_state()
+    _, _, _, _, info = step1(env, *action)
+    assert info["collision"][0]
+    np.testing.assert_array_equal(env.get_state(), before)
+
+
+def test_descending_onto_block_reverts():
+    env = fresh_env()
+    env.set_state(make_state(env, (0.5, 0.35), [(0.5, 0.1), (0.8, 0.1)]))
+    _assert_reverts(env, (0.0, -0.1, 0.0))
+    step1(env, dy=-0.05)  # touching from above is fine
+    assert env.get_state()[0, 1] == pytest.approx(0.3)
+
+
+def test_pushing_block_into_wall_reverts():
+    env = fresh_env()
+    env.set_state(make_state(env, (0.65, 0.12), [(0.2, 0.1), (0.86, 0.1)]))
+    _assert_reverts(env, (0.1, 0.0, 0.0))
+
+
+def test_lowering_held_block_onto_block_reverts_and_keeps_hold():
+    env = fresh_env()
+    env.set_state(make_state(env, (0.5, 0.55), [(0.5, 0.35), (0.5, 0.1)], held=0))
+    _assert_reverts(env, (0.0, -0.1, 1.0))
+    assert env.get_state()[0, o2d.HELD_IDX] == 0
+
+
+def test_chain_push_into_wall_reverts():
+    env = fresh_env(num_obstacles=2)
+    env.set_state(make_state(env, (0.26, 0.11), [(0.47, 0.1), (0.68, 0.1), (0.89, 0.1)]))
+    _assert_reverts(env, (0.1, 0.0, 0.0))
+    _, _, _, _, info = step1(env, dx=-0.1)  # moving away is allowed
+    assert not info["collision"][0]
+
+
+def test_nothing_leaves_world_under_random_actions():
+    env = Obstacle2DEnv(num_obstacles=2)
+    env.reset(seed=123)
+    rng = np.random.default_rng(0)
+    start = env.get_state()
+    moved = held_steps = 0
+    half = BLOCK_SIZE / 2
+    for t in range(2000):
+        action = rng.uniform(env.single_action_space.low, env.single_action_space.high)
+        if t % 4 == 0:  # dive more often, so that blocks get pushed and grasped
+            action[1] = -0.1
+        env.step(action)
+        s = env.get_state()[0]
+        boxes = [(s[0], s[1], GRIPPER_SIZE / 2)] + [
+            (s[block_slice(i)][0], s[block_slice(i)][1], half) for i in range(env.num_blocks)
+        ]
+        for x, y, h in boxes:
+            assert -COLLISION_TOL <= x - h and x + h <= 1.0 + COLLISION_TOL
+            assert -COLLISION_TOL <= y - h and y + h <= 1.0 + COLLISION_TOL
+        held_steps += s[o2d.HELD_IDX] >= 0
+        moved = max(moved, np.abs(s[4:] - start[0, 4:]).reshape(-1, 4)[:, 0].max())
+    assert moved > 0.05  # the random policy did interact with the blocks
+
+
+# -------------------------------------------------------------------------------------------------------
+# Determinism and exact restore
+# -------------------------------------------------------------------------------------------------------
+def _rollout(env: Obstacle2DEnv, actions: np.ndarray) -> np.ndarray:
+    states = []
+    for a in actions:
+        env.step(a)
+        states.append(env.get_state())
+    return np.stack(states)
+
+
+def _expert_actions(seed: int, num_obstacles: int, steps: int) -> np.ndarray:
+    """Actions of the scripted solver, recorded once (grasps, carries, stacking, drops)."""
+    env = Obstacle2DEnv(num_obstacles=num_obstacles)
+    env.reset(seed=seed)
+    plan: dict = {}
+    actions = []
+    for _ in range(steps):
+        a = expert_action(env.get_state()[0], plan)
+        actions.append(a)
+        env.step(a)
+    return np.array(actions)
+
+
+def _diving_random_actions(seed: int, steps: int) -> np.ndarray:
+    """Random actions that often move down, so the gripper keeps pushing and pressing blocks."""
+    actions = np.random.default_rng(seed).uniform([-0.1, -0.1, -1], [0.1, 0.1, 1], (steps, 3))
+    actions[::3, 1] = -0.1
+    return actions
+
+
+def test_scripted_solution_succeeds():
+    for seed, num_obstacles in [(0, 1), (1, 2), (2, 2)]:
+        env = Obstacle2DEnv(num_obstacles=num_obstacles)
+        env.reset(seed=seed)
+        plan: dict = {}
+        success = False
+        for _ in range(200):
+            _, _, terminated, _, info = env.step(expert_action(env.get_state()[0], plan))
+            assert not info["collision"][0]
+            if terminated[0]:
+                success = True
+                break
+        assert success, f"scripted solver failed for seed {seed}"
+        assert info["success"][0] and env.evaluate()["success"][0]
+
+
+def test_determinism_same_seed_same_actions():
+    actions = _diving_random_actions(seed=5, steps=300)
+    runs = []
+    for _ in range(2):
+        env = Obstacle2DEnv(num_obstacles=2)
+        env.reset(seed=42)
+        runs.append(_rollout(env, actions))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+@pytest.mark.parametrize(("policy", "split"), [("expert", 20), ("expert", 45), ("expert", 70), ("random", 150)])
+def test_exact_restore_mid_episode(policy, split):
+    if policy == "expert":
+        actions = _expert_actions(seed=1, num_obstacles=2, steps=140)
+    else:
+        actions = _diving_random_actions(seed=4, steps=400)
+    env = Obstacle2DEnv(num_obstacles=2)
+    env.reset(seed=1)
+    full = _rollout(env, actions)
+
+    env = Obstacle2DEnv(num_obstacles=2)
+    env.reset(seed=1)
+    _rollout(env, actions[:split])
+    saved = env.get_state()
+    _rollout(env, np.random.default_rng(0).uniform(-0.1, 0.1, (25, 3)))  # wander off with other actions
+    other = Obstacle2DEnv(num_obstacles=2)
+    other.reset(seed=99)
+    for e in (env, other):  # restore into the same env and into a different one
+        e.set_state(saved)
+        tail = _rollout(e, actions[split:])
+        assert np.array_equal(tail, full[split:]), "restored rollout is not bit-identical"
+    # The tail is not trivial: blocks move (are pushed, carried or fall) after the split.
+    assert np.abs(full[split:, 0, 4:] - saved[0, 4:]).max() > 0.05
+
+
+def test_batched_equals_single_envs():
+    actions = _diving_random_actions(seed=3, steps=600).reshape(200, 3, 3)
+    batched = Obstacle2DEnv(num_envs=3, num_obstacles=2)
+    batched.reset(seed=7)
+    b_states = _rollout(batched, actions)
+    for i in range(3):
+        single = Obstacle2DEnv(num_obstacles=2)
+        single.reset(seed=7 + i)
+        s_states = _rollout(single, actions[:, i])
+        np.testing.assert_array_equal(b_states[:, i], s_states[:, 0])
+
+
+# -------------------------------------------------------------------------------------------------------
+# Task distribution
+# -------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("num_obstacles", [1, 2])
+def test_reset_distribution_invariants(num_obstacles):
+    env = Obstacle2DEnv(num_obstacles=num_obstacles)
+    sides = set()
+    for seed in range(200):
+        env.reset(seed=seed)
+        s = env.get_state()[0]
+        xs = np.array([s[block_slice(i)][0] for i in range(env.num_blocks)])
+        ys = np.array([s[block_slice(i)][1] for i in range(env.num_blocks)])
+        vel = np.array([s[block_slice(i)][2:] for i in range(env.num_blocks)])
+        assert np.all(ys == FLOOR_REST_Y) and np.all(vel == 0.0)
+        assert s[o2d.HELD_IDX] == -1
+        assert 0.1 <= s[0] <= 0.9 and 0.6 <= s[1] <= 0.9
+        # target fully off the region
+        assert xs[0] + BLOCK_SIZE / 2 <= REGION_LO + 1e-12 or xs[0] - BLOCK_SIZE / 2 >= REGION_HI - 1e-12
+        sides.add(bool(xs[0] < 0.5))
+        # obstacles overlap the region by at least 0.05
+        for x in xs[1:]:
+            overlap = min(x + BLOCK_SIZE / 2, REGION_HI) - max(x - BLOCK_SIZE / 2, REGION_LO)
+            assert overlap >= 0.05 - 1e-12
+        # pairwise gaps and no overlap with the gripper
+        for i in range(len(xs)):
+            for j in range(i + 1, len(xs)):
+                assert abs(xs[i] - xs[j]) >= BLOCK_SIZE + 0.01 - 1e-12
+        assert s[1] - GRIPPER_SIZE / 2 > 2 * FLOOR_REST_Y
+        # one more block fits off the region
+        assert o2d._has_free_slot(list(xs))
+        assert not env.evaluate()["success"][0]
+    assert sides == {True, False}
+
+
+def test_reset_does_not_use_global_rng():
+    env = Obstacle2DEnv()
+    np.random.seed(0)
+    env.reset(seed=5)
+    a = env.get_state()
+    np.random.seed(1)
+    env.reset(seed=5)
+    np.testing.assert_array_equal(a, env.get_state())
+
+
+def test_reset_without_seed_continues_generator():
+    env = Obstacle2DEnv()
+    env.reset(seed=5)
+    first = env.get_state()
+    env.reset()
+    second = env.get_state()
+    assert not np.array_equal(first, second)
+    env2 = Obstacle2DEnv()
+    env2.reset(seed=5)
+    env2.reset()
+    np.testing.assert_array_equal(env2.get_state(), second)
+
+
+# -------------------------------------------------------------------------------------------------------
+# Validation, success and rendering
+# -------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("kwargs", "fragment"),
+    [
+        ({"num_envs": 0}, "num_envs=0"),
+        ({"num_envs": 1.5}, "num_envs=1.5"),
+        ({"num_obstacles": 3}, "num_obstacles=3"),
+        ({"num_obstacles": 0}, "num_obstacles=0"),
+        ({"num_distractors": 5}, "num_distractors=5"),
+        ({"num_distractors": 1}, "num_distractors=1"),
+        ({"block_mass": -1.0}, "block_mass=-1.0"),
+        ({"block_mass": 0.0}, "block_mass=0.0"),
+        ({"friction": float("nan")}, "friction=nan"),
+        ({"friction": -0.1}, "friction=-0.1"),
+        ({"max_episode_steps": 0}, "max_episode_steps=0"),
+        ({"render_mode": "human"}, "render_mode='human'"),
+    ],
+)
+def test_bad_constructor_args_raise(kwargs, fragment):
+    with pytest.raises(ValueError) as exc:
+        Obstacle2DEnv(**kwargs)
+    msg = str(exc.value)
+    assert fragment in msg
+    assert "valid range" in msg or "must be" in msg
+
+
+def test_bad_step_and_state_inputs_raise():
+    env = fresh_env(num_envs=2)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="non-finite"):
+        env.step(np.full((2, 3), np.nan))
+    with pytest.raises(ValueError, match="shape"):
+        env.set_state(np.zeros((1, env.state_dim)))
+
+
+def test_success_condition():
+    env = fresh_env()
+    env.set_state(make_state(env, (0.2, 0.8), [(0.5, FLOOR_REST_Y), (0.85, FLOOR_REST_Y)]))
+    assert env.evaluate()["success"][0]
+    for x, y, held in [(0.515, FLOOR_REST_Y, -1), (0.5, FLOOR_REST_Y + 2 * REST_TOL_Y, -1), (0.5, 0.1, 1)]:
+        s = make_state(env, (0.5, 0.8) if held < 0 else (0.85, 0.3), [(x, y), (0.85, FLOOR_REST_Y)], held=held)
+        env.set_state(s)
+        assert not env.evaluate()["success"][0]
+    # Placing the target on the region and releasing terminates the episode.
+    env.set_state(make_state(env, (0.5, 0.3), [(0.5, 0.1), (0.85, 0.1)], held=0))
+    _, _, terminated, _, info = step1(env, grip=-1.0)
+    assert terminated[0] and info["success"][0]
+
+
+def test_render_rgb_array():
+    env = Obstacle2DEnv(num_envs=2, render_mode="rgb_array")
+    env.reset(seed=0)
+    img = env.render()
+    assert img.shape == (256, 256, 3) and img.dtype == np.uint8
+    from slap_bench.tasks.obstacle2d.render import GRIPPER_COLOR, OBSTACLE_COLOR, TARGET_COLOR
+
+    for color in (TARGET_COLOR, OBSTACLE_COLOR, GRIPPER_COLOR):
+        assert np.any(np.all(img == color, axis=-1)), color
+    # the target block's centre pixel is green
+    from slap_bench.tasks.obstacle2d.render import _Canvas
+
+    tx, ty = block_xy(env, 0)
+    px, py = _Canvas(256).to_px(tx, ty)
+    assert tuple(img[int(py), int(px)]) == TARGET_COLOR
+    all_imgs = env.render_all()
+    assert all_imgs.shape == (2, 256, 256, 3)
+    np.testing.assert_array_equal(all_imgs[0], img)
