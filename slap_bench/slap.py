@@ -28,7 +28,7 @@ from slap_bench.shortcuts.library import (
     save_candidates,
     shortcut_provider,
 )
-from slap_bench.shortcuts.pruning import PruningConfig, prune, rollout_hits
+from slap_bench.shortcuts.pruning import PruningConfig, parallel_rollout_hits, prune
 from slap_bench.shortcuts.training import PPOConfig, TrainingJob, TrainingResult, train_shortcut
 
 
@@ -41,6 +41,7 @@ class SlapConfig:
     ppo: PPOConfig
     shortcut_horizon: int
     keep_grip: bool = False
+    stochastic_policies: bool = True  # sample (seeded per start state) instead of taking the mean
     substitution: bool = True
     max_shortcuts: int = 150
     rl_step_budget: int | None = None  # total PPO env steps over all shortcuts (None: no cap)
@@ -106,7 +107,7 @@ def train(
         wall["collect"] = time.perf_counter() - started
         steps["collect"] = data.env_steps
         started = time.perf_counter()
-        hits, steps["prune"] = rollout_hits(system, data.candidates, config.pruning, seed)
+        hits, steps["prune"] = parallel_rollout_hits(system_factory, data.candidates, config.pruning, seed, workers)
         wall["prune"] = time.perf_counter() - started
         candidates = data.candidates
         kept = prune(candidates, hits, config.pruning.k_rollout)
@@ -146,7 +147,7 @@ def train(
             TrainingJob(
                 cand.id, system_factory, cand.target, cand.start_states,
                 system.policy_objects(cand.relevant_objects), config.shortcut_horizon, config.keep_grip,
-                grip_index, ppo, _seed_for(seed, cand.id), str(out_dir / cand.id),
+                grip_index, config.stochastic_policies, ppo, _seed_for(seed, cand.id), str(out_dir / cand.id),
             )
         )
     started = time.perf_counter()
@@ -206,6 +207,7 @@ def make_planner(system: System, config: SlapConfig, library_dir: Path | None) -
         return AbstractPlanner(system, config.planner)
     learned = load_library(library_dir, system, config.ppo.net_arch)
     provider = shortcut_provider(
-        system, learned, config.substitution, config.keep_grip, system.action_space.shape[0] - 1
+        system, learned, config.substitution, config.keep_grip, system.action_space.shape[0] - 1,
+        config.stochastic_policies,
     )
     return AbstractPlanner(system, config.planner, provider)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
-
 from slap_bench.tasks.obstacle2d import env as o2d
 from slap_bench.tasks.obstacle2d.env import (
     BLOCK_SIZE,
@@ -68,7 +67,9 @@ def expert_action(state: np.ndarray, plan: dict) -> np.ndarray:
     travel_y = 0.8
 
     def toward(x, y, grip=0.0):
-        return np.array([np.clip(x - gx, -MAX_DELTA, MAX_DELTA), np.clip(y - gy, -MAX_DELTA, MAX_DELTA), grip])
+        return np.array(
+            [np.clip(x - gx, -MAX_DELTA, MAX_DELTA), np.clip(y - gy, -MAX_DELTA, MAX_DELTA), grip]
+        )
 
     stage = plan["stage"]
     if stage == 0:  # go up, then over the block
@@ -403,7 +404,9 @@ def test_determinism_same_seed_same_actions():
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
-@pytest.mark.parametrize(("policy", "split"), [("expert", 20), ("expert", 45), ("expert", 70), ("random", 150)])
+@pytest.mark.parametrize(
+    ("policy", "split"), [("expert", 20), ("expert", 45), ("expert", 70), ("random", 150)]
+)
 def test_exact_restore_mid_episode(policy, split):
     if policy == "expert":
         actions = _expert_actions(seed=1, num_obstacles=2, steps=140)
@@ -438,6 +441,37 @@ def test_batched_equals_single_envs():
         single.reset(seed=7 + i)
         s_states = _rollout(single, actions[:, i])
         np.testing.assert_array_equal(b_states[:, i], s_states[:, 0])
+
+
+@pytest.mark.skipif(not o2d.CFFI_BACKEND_AVAILABLE, reason="pymunk's cffi binding changed")
+def test_fast_backend_matches_pymunk_reference():
+    """The cffi backend makes pymunk's exact Chipmunk calls: results must be bit-identical."""
+    env = Obstacle2DEnv(num_obstacles=2)
+    env.reset(seed=1)
+    state = env.get_state()[0]
+    actions = np.concatenate(
+        [_expert_actions(seed=1, num_obstacles=2, steps=100), _diving_random_actions(2, 150)]
+    )
+    for a in actions:
+        fast, fast_col = o2d.simulate_step(state, a, 1.0, 0.5, backend="cffi")
+        ref, ref_col = o2d.simulate_step(state, a, 1.0, 0.5, backend="pymunk")
+        assert fast_col == ref_col
+        np.testing.assert_array_equal(fast, ref)
+        state = fast
+
+
+def test_stepped_states_never_interpenetrate():
+    """Every state a step returns (including after drops and presses) keeps overlaps <= COLLISION_TOL."""
+    env = Obstacle2DEnv(num_obstacles=2)
+    env.reset(seed=8)
+    for a in np.concatenate(
+        [_expert_actions(seed=8, num_obstacles=2, steps=120), _diving_random_actions(9, 500)]
+    ):
+        env.step(a)
+        s = env.get_state()[0]
+        xs = list(s[4::4])
+        ys = list(s[5::4])
+        assert o2d._max_penetration(s[0], s[1], xs, ys, int(s[2])) <= COLLISION_TOL
 
 
 # -------------------------------------------------------------------------------------------------------
@@ -540,7 +574,9 @@ def test_success_condition():
     env.set_state(make_state(env, (0.2, 0.8), [(0.5, FLOOR_REST_Y), (0.85, FLOOR_REST_Y)]))
     assert env.evaluate()["success"][0]
     for x, y, held in [(0.515, FLOOR_REST_Y, -1), (0.5, FLOOR_REST_Y + 2 * REST_TOL_Y, -1), (0.5, 0.1, 1)]:
-        s = make_state(env, (0.5, 0.8) if held < 0 else (0.85, 0.3), [(x, y), (0.85, FLOOR_REST_Y)], held=held)
+        s = make_state(
+            env, (0.5, 0.8) if held < 0 else (0.85, 0.3), [(x, y), (0.85, FLOOR_REST_Y)], held=held
+        )
         env.set_state(s)
         assert not env.evaluate()["success"][0]
     # Placing the target on the region and releasing terminates the episode.

@@ -11,11 +11,19 @@ import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 
-from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState
+from slap_bench.abstractions.structs import (
+    AbstractState,
+    Array,
+    GroundAtom,
+    Object,
+    ObjectCentricState,
+    to_numpy,
+)
 
-Classifier = Callable[[ObjectCentricState], torch.Tensor]
+Classifier = Callable[[ObjectCentricState], Array]
 
 
 @dataclass(frozen=True)
@@ -51,8 +59,8 @@ class AtomTable:
     def __len__(self) -> int:
         return len(self.atoms)
 
-    def evaluate(self, state: ObjectCentricState) -> torch.Tensor:
-        """Truth of every ground atom, bool tensor of shape ``(B, n_atoms)``."""
+    def evaluate(self, state: ObjectCentricState) -> Array:
+        """Truth of every ground atom, bool array of shape ``(B, n_atoms)`` (numpy or torch, as the state)."""
         batch = state.batch_size
         columns = []
         for pred, shape in zip(self.predicates, self._shapes, strict=True):
@@ -61,20 +69,21 @@ class AtomTable:
                 raise ValueError(
                     f"predicate {pred.name} returned shape {tuple(value.shape)}, expected {(batch, *shape)}"
                 )
-            columns.append(value.reshape(batch, -1).to(torch.bool))
-        return torch.cat(columns, dim=1)
+            columns.append(value.reshape(batch, -1))
+        if isinstance(columns[0], torch.Tensor):
+            return torch.cat([c.to(torch.bool) for c in columns], dim=1)
+        return np.concatenate(columns, axis=1).astype(bool, copy=False)
 
-    def to_set(self, mask: torch.Tensor) -> AbstractState:
+    def to_set(self, mask: Array) -> AbstractState:
         """Abstract state of one mask row, shape ``(n_atoms,)``."""
-        idx = torch.nonzero(mask, as_tuple=False).flatten().tolist()
-        return frozenset(self.atoms[i] for i in idx)
+        return frozenset(self.atoms[i] for i in np.flatnonzero(to_numpy(mask)))
 
-    def to_sets(self, masks: torch.Tensor) -> list[AbstractState]:
-        return [self.to_set(row) for row in masks]
+    def to_sets(self, masks: Array) -> list[AbstractState]:
+        return [self.to_set(row) for row in to_numpy(masks)]
 
-    def to_mask(self, atoms: AbstractState) -> torch.Tensor:
-        """Inverse of :meth:`to_set`; raises ``KeyError`` for atoms outside the table."""
-        mask = torch.zeros(len(self.atoms), dtype=torch.bool)
+    def to_mask(self, atoms: AbstractState) -> np.ndarray:
+        """Inverse of :meth:`to_set` (numpy bool); raises ``KeyError`` for atoms outside the table."""
+        mask = np.zeros(len(self.atoms), dtype=bool)
         for atom in atoms:
             mask[self.index[atom]] = True
         return mask

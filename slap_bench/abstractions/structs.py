@@ -2,10 +2,21 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
+import numpy as np
 import torch
+
+Array = Any  # np.ndarray (CPU-only simulators) or torch.Tensor (batched GPU simulators)
+
+
+def to_numpy(x: Array) -> np.ndarray:
+    """A numpy view/copy of an array or (possibly GPU) tensor."""
+    if isinstance(x, torch.Tensor):
+        return x.detach().cpu().numpy()
+    return np.asarray(x)
 
 
 @dataclass(frozen=True, order=True)
@@ -47,14 +58,17 @@ class ObjectCentricState:
     """A batch of object-centric states.
 
     ``features[type]`` has shape ``(B, n_type, F_type)``: row ``j`` belongs to ``objects_of(type)[j]``.
-    Types without features (e.g. a fixed surface) have ``F_type == 0``. All tensors share one device.
+    Types without features (e.g. a fixed surface) have ``F_type == 0``. Features are numpy arrays for
+    CPU-only simulators (tiny arrays are much cheaper in numpy) or torch tensors on one device for
+    batched GPU simulators; predicates use the same library as the state they read.
     """
 
     objects: tuple[Object, ...]
-    features: dict[str, torch.Tensor]
+    features: dict[str, Array]
     feature_names: dict[str, tuple[str, ...]]
     _by_type: dict[str, list[Object]] = field(init=False, repr=False)
     _row: dict[Object, int] = field(init=False, repr=False)
+    _memo: dict[str, Any] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         self._by_type = {}
@@ -70,6 +84,12 @@ class ObjectCentricState:
                     f"(B, {len(objs)}, {len(names)}) for objects {[o.name for o in objs]}"
                 )
 
+    def memo(self, key: str, compute: Callable[[], Any]) -> Any:
+        """Compute a value derived from this state once (predicates share intermediate tensors)."""
+        if key not in self._memo:
+            self._memo[key] = compute()
+        return self._memo[key]
+
     @property
     def batch_size(self) -> int:
         return next(iter(self.features.values())).shape[0]
@@ -81,15 +101,15 @@ class ObjectCentricState:
         """Index of ``obj`` within the rows of its type."""
         return self._row[obj]
 
-    def vector(self, obj: Object) -> torch.Tensor:
+    def vector(self, obj: Object) -> Array:
         """Features of one object, shape ``(B, F_type)``."""
         return self.features[obj.type][:, self._row[obj]]
 
-    def get(self, obj: Object, feature: str) -> torch.Tensor:
+    def get(self, obj: Object, feature: str) -> Array:
         """One named feature of one object, shape ``(B,)``."""
         return self.vector(obj)[:, self.feature_names[obj.type].index(feature)]
 
-    def column(self, type_name: str, feature: str) -> torch.Tensor:
+    def column(self, type_name: str, feature: str) -> Array:
         """One named feature of every object of a type, shape ``(B, n_type)``."""
         return self.features[type_name][:, :, self.feature_names[type_name].index(feature)]
 
@@ -99,8 +119,8 @@ class ObjectCentricState:
                 return obj
         raise KeyError(f"no object named {name!r}; objects are {[o.name for o in self.objects]}")
 
-    def projection(self, objects: Sequence[Object]) -> torch.Tensor:
-        """Concatenated features of ``objects`` in the given order, shape ``(B, sum F)``."""
+    def projection(self, objects: Sequence[Object]) -> np.ndarray:
+        """Concatenated features of ``objects`` in the given order, float32 numpy ``(B, sum F)``."""
         if not objects:
-            return torch.zeros(self.batch_size, 0)
-        return torch.cat([self.vector(o) for o in objects], dim=1)
+            return np.zeros((self.batch_size, 0), dtype=np.float32)
+        return np.concatenate([to_numpy(self.vector(o)) for o in objects], axis=1).astype(np.float32)

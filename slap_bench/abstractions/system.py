@@ -9,12 +9,11 @@ from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
-import torch
 
 from slap_bench.abstractions.operators import GroundOperator, PlanningDomain
 from slap_bench.abstractions.predicates import AtomTable, Predicate
 from slap_bench.abstractions.skills import Skill
-from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState
+from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState, to_numpy
 
 
 class SlapEnv(Protocol):
@@ -95,9 +94,9 @@ class System(ABC):
     def abstract(self, state: ObjectCentricState) -> list[AbstractState]:
         return self.atom_table.abstract(state)
 
-    def atom_masks(self, state: ObjectCentricState) -> torch.Tensor:
-        """``(B, n_atoms)`` truth table of all ground atoms."""
-        return self.atom_table.evaluate(state)
+    def atom_masks(self, state: ObjectCentricState) -> np.ndarray:
+        """``(B, n_atoms)`` truth table of all ground atoms, as numpy."""
+        return to_numpy(self.atom_table.evaluate(state))
 
     def reset(self, env: SlapEnv, seed: int | Sequence[int]) -> None:
         """Reset ``env`` to the task(s) of ``seed`` and take the env's settle step if it needs one."""

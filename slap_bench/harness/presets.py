@@ -37,15 +37,15 @@ def _obstacle2d() -> dict[str, Preset]:
         ),
         "default": Preset(
             "default",
-            "Main job: 5 training tasks, paper pruning (N=1000, T=100, K=1), PPO 40k steps per shortcut "
-            "with early stopping, minibatch 64 (faster than the paper's 16 on CPU)",
+            "Main job: 5 training tasks, paper pruning (N=1000, T=100, K=1), value-ordered PPO (up to 100k "
+            "steps per shortcut, 500k in all, early stopping), minibatch 64 (faster than the paper's 16 on CPU)",
             SlapConfig(
                 planner=planner,
                 pruning=PruningConfig(n_rollout=1000, t_rollout=100, k_rollout=1),
-                ppo=PPOConfig(total_timesteps=40_000, n_envs=4, n_steps=64, batch_size=64),
+                ppo=PPOConfig(total_timesteps=100_000, n_envs=4, n_steps=64, batch_size=64),
                 shortcut_horizon=50,
                 max_shortcuts=150,
-                rl_step_budget=600_000,
+                rl_step_budget=500_000,
                 train_useless=False,
             ),
             num_train_tasks=5,

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import torch
 
 from slap_bench.abstractions.skills import Controller
 from slap_bench.abstractions.structs import AbstractState
@@ -73,8 +72,8 @@ def run_controller(
         state = system.perceive(env)
         if on_step is not None:
             on_step(env, controller.label)  # type: ignore[operator]
-        if torch.equal(table.evaluate(state)[0], target_mask):
+        if np.array_equal(system.atom_masks(state)[0], target_mask):
             reached = True
             break
-    end_atoms = table.to_set(table.evaluate(state)[0])
+    end_atoms = table.to_set(system.atom_masks(state)[0])
     return Rollout(reached, len(actions), system.get_state(env)[0], actions, end_atoms)

@@ -204,6 +204,7 @@ def shortcut_provider(
     substitution: bool = True,
     keep_grip: bool = False,
     grip_index: int = -1,
+    stochastic: bool = True,
 ) -> Callable[[PlanningGraph], list[Edge]]:
     """Edges for every forward non-adjacent node pair that a learned shortcut matches: exactly, or (with
     ``substitution``) under an object substitution. At most one shortcut edge per pair: an exact match
@@ -233,7 +234,7 @@ def shortcut_provider(
             label = f"shortcut[{sc.id}]"
 
             def make(sc: LearnedShortcut = sc, objects: list[Object] = objects, label: str = label):
-                return PolicyController(system, sc.policy, objects, label, keep_grip, grip_index)
+                return PolicyController(system, sc.policy, objects, label, keep_grip, grip_index, stochastic)
 
             edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id))
         return edges

@@ -10,6 +10,7 @@ the env's own action box, so policies, skills and baselines share one action spa
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
 from typing import Any
 
@@ -30,7 +31,7 @@ def scale_action(system: System, normalized: np.ndarray) -> np.ndarray:
 
 def observe(state: ObjectCentricState, objects: Sequence[Object]) -> np.ndarray:
     """Policy observation of env 0: the features of ``objects`` concatenated, float32 ``(obs_dim,)``."""
-    return state.projection(objects)[0].numpy().astype(np.float32)
+    return state.projection(objects)[0]
 
 
 class ShortcutEnv(gym.Env):
@@ -86,7 +87,7 @@ class ShortcutEnv(gym.Env):
         self._t += 1
         self.env_steps += 1
         state = self.system.perceive(self.env)
-        reached = bool(torch.equal(self.system.atom_table.evaluate(state)[0], self.target_mask))
+        reached = bool(np.array_equal(self.system.atom_masks(state)[0], self.target_mask))
         truncated = self._t >= self.horizon and not reached
         return observe(state, self.policy_objects), -1.0, reached, truncated, {"is_success": reached}
 
@@ -100,8 +101,29 @@ def grip_command(system: System, state: ObjectCentricState) -> float:
     return 0.0
 
 
+def policy_action(policy: Any, obs: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+    """Normalized action of an SB3 Gaussian policy: the mean, or (with ``rng``) a sample drawn from our
+    own seeded generator, so that simulating an edge and executing it draw the same actions."""
+    with torch.no_grad():
+        dist = policy.get_distribution(torch.as_tensor(obs[None], dtype=torch.float32)).distribution
+        mean = dist.mean[0].numpy().astype(np.float64)
+        if rng is None:
+            return mean
+        return mean + dist.stddev[0].numpy() * rng.standard_normal(mean.shape)
+
+
+def state_seed(obs: np.ndarray) -> int:
+    """A seed derived from an observation: the same start state always gets the same draws."""
+    return int.from_bytes(hashlib.sha256(np.ascontiguousarray(obs, dtype=np.float32).tobytes()).digest()[:8], "little")
+
+
 class PolicyController:
-    """Runs a learned shortcut policy in an env whose objects are mapped by a substitution."""
+    """Runs a learned shortcut policy in an env whose objects are mapped by a substitution.
+
+    ``stochastic`` samples from the policy (seeded from the start state, so repeatable) rather than
+    taking its mean: a deterministic policy that runs into a blocked move in a simulator that reverts
+    such moves would repeat it forever.
+    """
 
     def __init__(
         self,
@@ -111,6 +133,7 @@ class PolicyController:
         label: str,
         keep_grip: bool = False,
         grip_index: int = -1,
+        stochastic: bool = True,
     ) -> None:
         self.system = system
         self.policy = policy
@@ -118,15 +141,17 @@ class PolicyController:
         self.label = label
         self.keep_grip = keep_grip
         self.grip_index = grip_index
+        self.stochastic = stochastic
         self._grip = 0.0
+        self._rng: np.random.Generator | None = None
 
     def reset(self, state: ObjectCentricState) -> None:
         self._grip = grip_command(self.system, state)
+        obs = observe(state, self.objects)
+        self._rng = np.random.default_rng(state_seed(obs)) if self.stochastic else None
 
     def act(self, state: ObjectCentricState) -> np.ndarray:
-        obs = observe(state, self.objects)
-        with torch.no_grad():
-            normalized, _ = self.policy.predict(obs, deterministic=True)
+        normalized = policy_action(self.policy, observe(state, self.objects), self._rng)
         action = scale_action(self.system, normalized)
         if self.keep_grip:
             action[self.grip_index] = self._grip

@@ -14,7 +14,6 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from slap_bench.abstractions.system import System
 from slap_bench.shortcuts.candidates import ShortcutCandidate
@@ -39,7 +38,6 @@ def rollout_hits(
     by_source: dict[frozenset, list[ShortcutCandidate]] = defaultdict(list)
     for cand in candidates:
         by_source[cand.source].append(cand)
-    rng = np.random.default_rng(seed)
     space = system.action_space
     low, high = space.low.astype(np.float64), space.high.astype(np.float64)
     table = system.atom_table
@@ -48,35 +46,65 @@ def rollout_hits(
     env = None
     for source in sorted(by_source, key=lambda s: min(c.id for c in by_source[s])):
         group = by_source[source]
-        targets = torch.stack([table.to_mask(c.target) for c in group])  # (m, n_atoms)
+        # One generator per source, so the counts do not depend on how sources are split over workers.
+        rng = np.random.default_rng([seed, int(min(c.id for c in group), 16)])
+        targets = np.stack([table.to_mask(c.target) for c in group])  # (m, n_atoms)
         starts = _pooled_starts(group)
         per_state = max(1, config.n_rollout // len(starts))
         jobs = np.repeat(np.arange(len(starts)), per_state)
-        counts = torch.zeros(len(group), dtype=torch.long)
+        counts = np.zeros(len(group), dtype=np.int64)
         for begin in range(0, len(jobs), config.batch_size):
             idx = jobs[begin : begin + config.batch_size]
             if env is None or env.num_envs != len(idx):
                 env = system.make_env(len(idx))
                 system.reset(env, list(range(len(idx))))
             system.set_state(env, starts[idx])
-            hit = torch.zeros(len(idx), len(group), dtype=torch.bool)
+            hit = np.zeros((len(idx), len(group)), dtype=bool)
             alive = np.ones(len(idx), dtype=bool)
             for _ in range(config.t_rollout):
                 actions = rng.uniform(low, high, size=(len(idx), low.shape[0])).astype(np.float32)
                 _, _, terminated, _, _ = env.step(actions)
                 env_steps += int(alive.sum())
-                masks = table.evaluate(system.perceive(env))  # (B, n_atoms)
-                match = (masks[:, None, :] == targets[None]).all(dim=2)  # (B, m)
-                hit |= match & torch.as_tensor(alive)[:, None]
+                masks = system.atom_masks(system.perceive(env))  # (B, n_atoms)
+                match = (masks[:, None, :] == targets[None]).all(axis=2)  # (B, m)
+                hit |= match & alive[:, None]
                 alive &= ~np.asarray(terminated, dtype=bool)
                 if not alive.any():
                     break
-            counts += hit.sum(dim=0)
+            counts += hit.sum(axis=0)
             if progress is not None:
                 progress(len(idx))  # type: ignore[operator]
         for cand, count in zip(group, counts.tolist(), strict=True):
             hits[cand.id] = count
     return hits, env_steps
+
+
+def _hits_job(args: tuple) -> tuple[dict[str, int], int]:
+    system_factory, candidates, config, seed = args
+    return rollout_hits(system_factory(), candidates, config, seed)
+
+
+def parallel_rollout_hits(
+    system_factory: object, candidates: list[ShortcutCandidate], config: PruningConfig, seed: int, workers: int
+) -> tuple[dict[str, int], int]:
+    """:func:`rollout_hits` with the sources spread over ``workers`` processes (same counts as serial)."""
+    by_source: dict[frozenset, list[ShortcutCandidate]] = defaultdict(list)
+    for cand in candidates:
+        by_source[cand.source].append(cand)
+    groups = sorted(by_source.values(), key=lambda g: -len(_pooled_starts(g)))
+    if workers <= 1 or len(groups) <= 1:
+        return rollout_hits(system_factory(), candidates, config, seed)  # type: ignore[operator]
+    chunks: list[list[ShortcutCandidate]] = [[] for _ in range(min(workers, len(groups)))]
+    for i, group in enumerate(groups):
+        chunks[i % len(chunks)].extend(group)
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(len(chunks)) as pool:
+        parts = pool.map(_hits_job, [(system_factory, chunk, config, seed) for chunk in chunks])
+    hits: dict[str, int] = {}
+    for part, _ in parts:
+        hits.update(part)
+    return hits, sum(steps for _, steps in parts)
 
 
 def prune(candidates: list[ShortcutCandidate], hits: dict[str, int], k_rollout: int) -> list[ShortcutCandidate]:

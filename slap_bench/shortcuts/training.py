@@ -22,7 +22,7 @@ import torch
 from slap_bench.abstractions.structs import AbstractState, Object
 from slap_bench.abstractions.system import System
 from slap_bench.io import atomic_write_bytes, atomic_write_json, sha256_bytes
-from slap_bench.shortcuts.mdp import ShortcutEnv
+from slap_bench.shortcuts.mdp import ShortcutEnv, policy_action, state_seed
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,7 @@ class TrainingJob:
     horizon: int
     keep_grip: bool
     grip_index: int
+    stochastic: bool
     ppo: PPOConfig
     seed: int
     out_dir: str
@@ -159,15 +160,16 @@ def train_shortcut(job: TrainingJob) -> TrainingResult:
     model.learn(total_timesteps=cfg.total_timesteps, callback=callback)
     env_steps = sum(e.unwrapped.env_steps for e in vec.envs)  # type: ignore[attr-defined]
 
-    # Deterministic evaluation from every start state (the env restores exactly, one run each suffices).
+    # Evaluate the policy as the planner will run it (same seeded sampling), once per start state.
     evaluator = make_env()
     successes, lengths = [], []
     for i in range(min(len(job.start_states), 64)):
         evaluator._next_start = i
         obs, _ = evaluator.reset()
+        rng = np.random.default_rng(state_seed(obs)) if job.stochastic else None
         reached = False
         for t in range(job.horizon):
-            action, _ = model.policy.predict(obs, deterministic=True)
+            action = policy_action(model.policy, obs, rng)
             obs, _, terminated, truncated, _ = evaluator.step(action)
             if terminated:
                 reached = True

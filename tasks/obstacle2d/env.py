@@ -36,16 +36,24 @@ Observation (float32, shape ``(num_envs, obs_dim(num_blocks))``)
 
 Exact restore design
 --------------------
-Pymunk (Chipmunk) caches contacts and warm-starts the solver from the previous step's impulses, and its
-spatial index numbers shapes by insertion count, so a persistent ``Space`` makes the future depend on
-hidden history. Each env step therefore builds a fresh ``Space`` from the state vector (same insertion
-order every time, so the same shape ids and pair order), runs the substeps and reads the state back. The
-rebuild costs roughly 60-80 us per env step, which keeps a single env well above 3000 steps/s.
+Chipmunk caches contacts (warm-starting the solver from earlier impulses) and its spatial index numbers
+shapes by insertion count, so with a persistent ``Space`` the future depends on hidden history (measured:
+25 of 39 restores from mid-run states diverged). Each env step therefore builds a fresh space from the
+state vector, always inserting objects in the same order (same shape ids, pair order and solver order),
+runs the substeps, reads the state back and frees the space. Two backends make identical Chipmunk calls:
+
+- ``"cffi"`` (default): calls pymunk's bundled Chipmunk through pymunk's own cffi binding, skipping the
+  Python wrappers; about 70 us per ``simulate_step`` (a persistent pymunk space, which is not exact,
+  costs about 55 us), i.e. roughly 11-14k env steps/s for a single env.
+- ``"pymunk"``: the same through pymunk's public API (about 170 us per step); used automatically if
+  pymunk's private binding ever lacks a needed symbol, and as the reference in the tests (results are
+  bit-identical).
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -157,7 +165,6 @@ BLOCK_STRIDE = 4
 _HALF_BLOCK = BLOCK_SIZE / 2.0
 _HALF_GRIPPER = GRIPPER_SIZE / 2.0
 _GRIPPER_GROUP = 1  # gripper and held block never collide with each other
-_KEEPALIVE: list[Any] = [None]
 _TOL_EPS = 1e-9  # slack on tolerance comparisons so that e.g. an offset of exactly 0.01 counts as 0.01
 
 
@@ -190,7 +197,7 @@ def block_names_for(num_obstacles: int, num_distractors: int) -> list[str]:
 # Geometry helpers
 # ---------------------------------------------------------------------------------------------------------
 def _box_penetration(x0: float, y0: float, x1: float, y1: float, size: float) -> float:
-    """Interpenetration depth of two axis-aligned boxes of side ``size`` (0 if they do not overlap)."""
+    """Interpenetration depth of two axis-aligned boxes whose half sides sum to ``size`` (0 if apart)."""
     ox = size - abs(x0 - x1)
     oy = size - abs(y0 - y1)
     if ox <= 0.0 or oy <= 0.0:
@@ -242,33 +249,6 @@ def _max_penetration(gx: float, gy: float, xs: list[float], ys: list[float], hel
 # ---------------------------------------------------------------------------------------------------------
 # Physics: one env step as a pure function of the state
 # ---------------------------------------------------------------------------------------------------------
-def _add_world_boundaries(space: pymunk.Space) -> None:
-    """Add the floor, ceiling and both walls as thick static boxes."""
-    t = WALL_THICKNESS
-    lo, hi = WORLD_MIN, WORLD_MAX
-    body = space.static_body
-    for bb in (
-        pymunk.BB(lo - t, lo - t, hi + t, lo),  # floor
-        pymunk.BB(lo - t, hi, hi + t, hi + t),  # ceiling
-        pymunk.BB(lo - t, lo - t, lo, hi + t),  # left wall
-        pymunk.BB(hi, lo - t, hi + t, hi + t),  # right wall
-    ):
-        shape = pymunk.Poly.create_box_bb(body, bb)
-        shape.friction = STATIC_FRICTION
-        shape.elasticity = 0.0
-        space.add(shape)
-
-
-def _make_box(space: pymunk.Space, body: pymunk.Body, size: float, friction: float, group: int) -> None:
-    """Attach a square shape of side ``size`` to ``body`` and add both to ``space``."""
-    shape = pymunk.Poly.create_box(body, (size, size))
-    shape.friction = friction
-    shape.elasticity = 0.0
-    if group:
-        shape.filter = pymunk.ShapeFilter(group=group)
-    space.add(body, shape)
-
-
 def _clip_target(gx: float, gy: float, dx: float, dy: float, holding: bool) -> tuple[float, float]:
     """Commanded gripper target, clipped so the gripper (and a held block below it) stay in the world."""
     dx = min(max(dx, -MAX_DELTA), MAX_DELTA)
@@ -281,12 +261,24 @@ def _clip_target(gx: float, gy: float, dx: float, dy: float, holding: bool) -> t
     return tx, ty
 
 
-class _StepWorld:
-    """A fresh pymunk space built from one env's state row, for one env step.
+# Static boxes (left, bottom, right, top): floor, ceiling, left wall, right wall.
+_WALL_BBS = (
+    (WORLD_MIN - WALL_THICKNESS, WORLD_MIN - WALL_THICKNESS, WORLD_MAX + WALL_THICKNESS, WORLD_MIN),
+    (WORLD_MIN - WALL_THICKNESS, WORLD_MAX, WORLD_MAX + WALL_THICKNESS, WORLD_MAX + WALL_THICKNESS),
+    (WORLD_MIN - WALL_THICKNESS, WORLD_MIN - WALL_THICKNESS, WORLD_MIN, WORLD_MAX + WALL_THICKNESS),
+    (WORLD_MAX, WORLD_MIN - WALL_THICKNESS, WORLD_MAX + WALL_THICKNESS, WORLD_MAX + WALL_THICKNESS),
+)
+_ALL_BITS = 0xFFFFFFFF
+
+
+class _PymunkWorld:
+    """Reference physics backend: a fresh pymunk ``Space`` built from one env's state row, for one step.
 
     The gripper (and a held block) is kinematic and moves with constant velocity ``(vgx, vgy)`` over the
-    substeps, so it pushes free blocks physically; free blocks are dynamic. Shapes are always added in the
-    same order, so Chipmunk's shape ids, pair order and solver order depend on the state row only.
+    substeps, so it pushes free blocks physically; free blocks are dynamic. Objects are always created and
+    added in the same order, so Chipmunk's shape ids, pair order and solver order depend on the row only.
+    ``_CffiWorld`` makes exactly the same Chipmunk calls, in the same order, without pymunk's Python
+    wrappers (bit-identical results, several times faster).
     """
 
     def __init__(
@@ -299,36 +291,79 @@ class _StepWorld:
         space.collision_slop = COLLISION_SLOP
         space.collision_bias = COLLISION_BIAS
         space.iterations = SOLVER_ITERATIONS
-        _add_world_boundaries(space)
+        static = space.static_body
+        for bb in _WALL_BBS:
+            wall = pymunk.Poly.create_box_bb(static, pymunk.BB(*bb))
+            wall.friction = STATIC_FRICTION
+            wall.elasticity = 0.0
+            space.add(wall)
 
-        gripper = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        gripper.position = (row[GRIPPER_X_IDX], row[GRIPPER_Y_IDX])
-        gripper.velocity = (vgx, vgy)
-        _make_box(space, gripper, GRIPPER_SIZE, 0.0, _GRIPPER_GROUP)
-
-        bodies: list[pymunk.Body] = []
+        self.gripper = self._add_box(
+            space,
+            pymunk.Body(body_type=pymunk.Body.KINEMATIC),
+            row[GRIPPER_X_IDX],
+            row[GRIPPER_Y_IDX],
+            vgx,
+            vgy,
+            GRIPPER_SIZE,
+            0.0,
+            _GRIPPER_GROUP,
+        )
+        self.bodies: list[pymunk.Body] = []
         for i in range(num_blocks):
             k = BLOCK_OFFSET + BLOCK_STRIDE * i
             if i == held:
-                body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-                body.position = (row[k], row[k + 1])
-                body.velocity = (vgx, vgy)
-                _make_box(space, body, BLOCK_SIZE, 0.0, _GRIPPER_GROUP)
+                body = self._add_box(
+                    space,
+                    pymunk.Body(body_type=pymunk.Body.KINEMATIC),
+                    row[k],
+                    row[k + 1],
+                    vgx,
+                    vgy,
+                    BLOCK_SIZE,
+                    0.0,
+                    _GRIPPER_GROUP,
+                )
             else:
-                body = pymunk.Body(block_mass, math.inf)
-                body.position = (row[k], row[k + 1])
-                body.velocity = (row[k + 2], row[k + 3])
-                _make_box(space, body, BLOCK_SIZE, friction, 0)
-            bodies.append(body)
+                body = self._add_box(
+                    space,
+                    pymunk.Body(block_mass, math.inf),
+                    row[k],
+                    row[k + 1],
+                    row[k + 2],
+                    row[k + 3],
+                    BLOCK_SIZE,
+                    friction,
+                    0,
+                )
+            self.bodies.append(body)
         self.space = space
-        self.gripper = gripper
-        self.bodies = bodies
+
+    @staticmethod
+    def _add_box(
+        space: pymunk.Space,
+        body: pymunk.Body,
+        x: float,
+        y: float,
+        vx: float,
+        vy: float,
+        size: float,
+        friction: float,
+        group: int,
+    ) -> pymunk.Body:
+        body.position = (x, y)
+        body.velocity = (vx, vy)
+        shape = pymunk.Poly.create_box(body, (size, size))
+        shape.friction = friction
+        shape.elasticity = 0.0
+        shape.filter = pymunk.ShapeFilter(group, _ALL_BITS, _ALL_BITS)
+        space.add(body, shape)
+        return body
 
     def run(self, num_substeps: int) -> None:
-        """Advance the space by ``num_substeps`` substeps of ``SUBSTEP_DT``."""
-        step = self.space.step
+        """Advance by ``num_substeps`` substeps of ``SUBSTEP_DT``."""
         for _ in range(num_substeps):
-            step(SUBSTEP_DT)
+            self.space.step(SUBSTEP_DT)
 
     def halt_gripper(self, tx: float, ty: float) -> None:
         """Snap the gripper (and held block) to their exact commanded poses and stop them."""
@@ -340,17 +375,16 @@ class _StepWorld:
             body.velocity = (0.0, 0.0)
 
     def project_overlaps(self) -> None:
-        """Resolve interpenetrations by position correction only (the gripper must be halted first).
+        """Resolve interpenetrations by position correction only (call ``halt_gripper`` first).
 
         Runs ``PROJECTION_PASSES`` solver passes of ``PROJECTION_DT`` with gravity off and full overlap
         correction per pass. Free blocks are pushed out of each other, the gripper and the world
         boundaries; a block pinned between immovable boxes (gripper, held block, walls) stays overlapped.
         """
-        space = self.space
-        space.gravity = (0.0, 0.0)
-        space.collision_bias = 0.0  # Chipmunk corrects 1 - bias**dt of the overlap per pass: all of it
+        self.space.gravity = (0.0, 0.0)
+        self.space.collision_bias = 0.0  # Chipmunk corrects 1 - bias**dt of the overlap per pass: all
         for _ in range(PROJECTION_PASSES):
-            space.step(PROJECTION_DT)
+            self.space.step(PROJECTION_DT)
 
     def read_blocks(self) -> tuple[list[float], list[float], list[float], list[float]]:
         """Block states ``(xs, ys, vxs, vys)``, lists of length ``num_blocks`` (held block: velocity 0)."""
@@ -360,16 +394,203 @@ class _StepWorld:
         vys: list[float] = []
         for i, body in enumerate(self.bodies):
             p = body.position
+            v = body.velocity if i != self.held else pymunk.Vec2d(0.0, 0.0)
+            xs.append(p.x)
+            ys.append(p.y)
+            vxs.append(v.x)
+            vys.append(v.y)
+        return xs, ys, vxs, vys
+
+    def release(self) -> None:
+        """Free Chipmunk memory (pymunk does it when the objects are garbage collected)."""
+
+
+class _CffiWorld:
+    """Fast physics backend: ``_PymunkWorld``'s Chipmunk calls made directly through pymunk's cffi binding.
+
+    Objects must be freed with ``release``. ``simulate_step`` frees each world only after the next one has
+    been built, which keeps the C heap from shrinking and re-growing (page faults) on every env step.
+    """
+
+    def __init__(
+        self, row: list[float], vgx: float, vgy: float, held: int, block_mass: float, friction: float
+    ) -> None:
+        cp = _cp_lib
+        num_blocks = (len(row) - BLOCK_OFFSET) // BLOCK_STRIDE
+        self.held = held
+        self.shapes: list[Any] = []
+        space = self.space = cp.cpSpaceNew()
+        cp.cpSpaceSetGravity(space, (0.0, -GRAVITY))
+        cp.cpSpaceSetCollisionSlop(space, COLLISION_SLOP)
+        cp.cpSpaceSetCollisionBias(space, COLLISION_BIAS)
+        cp.cpSpaceSetIterations(space, SOLVER_ITERATIONS)
+        static = self.static = cp.cpBodyNewStatic()
+        cp.cpSpaceAddBody(space, static)
+        for bb in _WALL_BBS:
+            wall = cp.cpBoxShapeNew2(static, bb, 0.0)
+            cp.cpShapeSetFriction(wall, STATIC_FRICTION)
+            cp.cpShapeSetElasticity(wall, 0.0)
+            cp.cpSpaceAddShape(space, wall)
+            self.shapes.append(wall)
+
+        self.gripper = self._add_box(
+            cp.cpBodyNewKinematic(),
+            row[GRIPPER_X_IDX],
+            row[GRIPPER_Y_IDX],
+            vgx,
+            vgy,
+            GRIPPER_SIZE,
+            0.0,
+            _GRIPPER_GROUP,
+        )
+        self.bodies: list[Any] = []
+        for i in range(num_blocks):
+            k = BLOCK_OFFSET + BLOCK_STRIDE * i
+            if i == held:
+                body = self._add_box(
+                    cp.cpBodyNewKinematic(), row[k], row[k + 1], vgx, vgy, BLOCK_SIZE, 0.0, _GRIPPER_GROUP
+                )
+            else:
+                body = self._add_box(
+                    cp.cpBodyNew(block_mass, math.inf),
+                    row[k],
+                    row[k + 1],
+                    row[k + 2],
+                    row[k + 3],
+                    BLOCK_SIZE,
+                    friction,
+                    0,
+                )
+            self.bodies.append(body)
+
+    def _add_box(
+        self, body: Any, x: float, y: float, vx: float, vy: float, size: float, friction: float, group: int
+    ) -> Any:
+        cp = _cp_lib
+        cp.cpBodySetPosition(body, (x, y))
+        cp.cpBodySetVelocity(body, (vx, vy))
+        shape = cp.cpBoxShapeNew(body, size, size, 0.0)
+        cp.cpShapeSetFriction(shape, friction)
+        cp.cpShapeSetElasticity(shape, 0.0)
+        cp.cpShapeSetFilter(shape, (group, _ALL_BITS, _ALL_BITS))
+        cp.cpSpaceAddBody(self.space, body)
+        cp.cpSpaceAddShape(self.space, shape)
+        self.shapes.append(shape)
+        return body
+
+    def run(self, num_substeps: int) -> None:
+        """Advance by ``num_substeps`` substeps of ``SUBSTEP_DT``."""
+        step, space = _cp_lib.cpSpaceStep, self.space
+        for _ in range(num_substeps):
+            step(space, SUBSTEP_DT)
+
+    def halt_gripper(self, tx: float, ty: float) -> None:
+        """Snap the gripper (and held block) to their exact commanded poses and stop them."""
+        cp = _cp_lib
+        cp.cpBodySetPosition(self.gripper, (tx, ty))
+        cp.cpBodySetVelocity(self.gripper, (0.0, 0.0))
+        if self.held >= 0:
+            body = self.bodies[self.held]
+            cp.cpBodySetPosition(body, (tx, ty - _HALF_GRIPPER - _HALF_BLOCK))
+            cp.cpBodySetVelocity(body, (0.0, 0.0))
+
+    def project_overlaps(self) -> None:
+        """Same as ``_PymunkWorld.project_overlaps``."""
+        cp = _cp_lib
+        cp.cpSpaceSetGravity(self.space, (0.0, 0.0))
+        cp.cpSpaceSetCollisionBias(self.space, 0.0)
+        for _ in range(PROJECTION_PASSES):
+            cp.cpSpaceStep(self.space, PROJECTION_DT)
+
+    def read_blocks(self) -> tuple[list[float], list[float], list[float], list[float]]:
+        """Block states ``(xs, ys, vxs, vys)``, lists of length ``num_blocks`` (held block: velocity 0)."""
+        get_p, get_v = _cp_lib.cpBodyGetPosition, _cp_lib.cpBodyGetVelocity
+        xs: list[float] = []
+        ys: list[float] = []
+        vxs: list[float] = []
+        vys: list[float] = []
+        for i, body in enumerate(self.bodies):
+            p = get_p(body)
             xs.append(p.x)
             ys.append(p.y)
             if i == self.held:
                 vxs.append(0.0)
                 vys.append(0.0)
             else:
-                v = body.velocity
+                v = get_v(body)
                 vxs.append(v.x)
                 vys.append(v.y)
         return xs, ys, vxs, vys
+
+    def release(self) -> None:
+        """Remove and free every shape, body and the space."""
+        cp, space = _cp_lib, self.space
+        for shape in self.shapes:
+            cp.cpSpaceRemoveShape(space, shape)
+            cp.cpShapeFree(shape)
+        for body in [self.static, self.gripper, *self.bodies]:
+            cp.cpSpaceRemoveBody(space, body)
+            cp.cpBodyFree(body)
+        cp.cpSpaceFree(space)
+        self.shapes = []
+        self.bodies = []
+
+
+_CP_SYMBOLS = (
+    "cpSpaceNew",
+    "cpSpaceFree",
+    "cpSpaceSetGravity",
+    "cpSpaceSetCollisionSlop",
+    "cpSpaceSetCollisionBias",
+    "cpSpaceSetIterations",
+    "cpSpaceAddBody",
+    "cpSpaceAddShape",
+    "cpSpaceRemoveBody",
+    "cpSpaceRemoveShape",
+    "cpSpaceStep",
+    "cpBodyNew",
+    "cpBodyNewKinematic",
+    "cpBodyNewStatic",
+    "cpBodyFree",
+    "cpBodySetPosition",
+    "cpBodySetVelocity",
+    "cpBodyGetPosition",
+    "cpBodyGetVelocity",
+    "cpBoxShapeNew",
+    "cpBoxShapeNew2",
+    "cpShapeFree",
+    "cpShapeSetFriction",
+    "cpShapeSetElasticity",
+    "cpShapeSetFilter",
+)
+try:  # pymunk's own cffi binding of its bundled Chipmunk (private module: fall back if it changes)
+    from pymunk._chipmunk import lib as _cp_lib
+
+    CFFI_BACKEND_AVAILABLE = all(hasattr(_cp_lib, name) for name in _CP_SYMBOLS)
+except ImportError:  # pragma: no cover
+    _cp_lib = None
+    CFFI_BACKEND_AVAILABLE = False
+
+PHYSICS_BACKENDS: dict[str, type] = {"pymunk": _PymunkWorld}
+if CFFI_BACKEND_AVAILABLE:
+    PHYSICS_BACKENDS["cffi"] = _CffiWorld
+DEFAULT_PHYSICS_BACKEND = "cffi" if CFFI_BACKEND_AVAILABLE else "pymunk"
+
+
+class _Retired(threading.local):
+    """Per-thread slot holding the last world until the next one is built (see ``_CffiWorld``)."""
+
+    world: Any = None
+
+
+_retired = _Retired()
+
+
+def _retire(world: Any) -> None:
+    """Keep ``world`` alive until the next call, and free the previously retired one."""
+    previous, _retired.world = _retired.world, world
+    if previous is not None:
+        previous.release()
 
 
 def _find_graspable(
@@ -401,7 +622,11 @@ def _find_graspable(
 
 
 def simulate_step(
-    state: np.ndarray, action: np.ndarray, block_mass: float = 1.0, friction: float = 0.5
+    state: np.ndarray,
+    action: np.ndarray,
+    block_mass: float = 1.0,
+    friction: float = 0.5,
+    backend: str | None = None,
 ) -> tuple[np.ndarray, bool]:
     """Advance one env's state by one env step. Pure function: same inputs give bit-identical outputs.
 
@@ -411,7 +636,7 @@ def simulate_step(
        constant velocity; snap the gripper and held block to their exact commanded poses.
     3. Overlap check: if any two boxes (or a box and the world boundary) now interpenetrate by more than
        ``COLLISION_TOL``, the gripper is halted and the overlaps are projected out
-       (``_StepWorld.project_overlaps``). Transient overlaps (a falling block hitting the floor or another
+       (``_PymunkWorld.project_overlaps``). Transient overlaps (a falling block hitting the floor or another
        block within the last substep, a block that was pressed into the floor and then left) are removed
        that way. Squeezes (pressing a block into the floor, a wall or another pinned block) cannot be
        projected out, and then the whole step is reverted to ``state``. Hence every state returned by a
@@ -423,6 +648,8 @@ def simulate_step(
         action: (3,) ``(dx, dy, grip)``; dx, dy are clipped to ``[-MAX_DELTA, MAX_DELTA]``, grip to [-1, 1].
         block_mass: mass of each block.
         friction: friction coefficient of each block.
+        backend: ``"cffi"`` (fast, default when available) or ``"pymunk"`` (reference); both give
+            bit-identical results.
 
     Returns:
         ``(next_state, collision)``: the (state_dim,) float64 next state and whether the step was reverted
@@ -436,18 +663,22 @@ def simulate_step(
     held = int(row[HELD_IDX])
     gx, gy = row[GRIPPER_X_IDX], row[GRIPPER_Y_IDX]
 
-    tx, ty = _clip_target(gx, gy, dx, dy, held >= 0)
-    world = _StepWorld(row, (tx - gx) / STEP_DURATION, (ty - gy) / STEP_DURATION, held, block_mass, friction)
-    world.run(NUM_SUBSTEPS)
-    world.halt_gripper(tx, ty)
-    xs, ys, vxs, vys = world.read_blocks()
+    world_cls = PHYSICS_BACKENDS[backend or DEFAULT_PHYSICS_BACKEND]
 
-    if _max_penetration(tx, ty, xs, ys, held) > COLLISION_TOL:
-        world.project_overlaps()
+    tx, ty = _clip_target(gx, gy, dx, dy, held >= 0)
+    world = world_cls(row, (tx - gx) / STEP_DURATION, (ty - gy) / STEP_DURATION, held, block_mass, friction)
+    try:
+        world.run(NUM_SUBSTEPS)
+        world.halt_gripper(tx, ty)
         xs, ys, vxs, vys = world.read_blocks()
-        squeezed = _max_penetration(tx, ty, xs, ys, held) > COLLISION_TOL
-    else:
-        squeezed = False
+        if _max_penetration(tx, ty, xs, ys, held) > COLLISION_TOL:
+            world.project_overlaps()
+            xs, ys, vxs, vys = world.read_blocks()
+            squeezed = _max_penetration(tx, ty, xs, ys, held) > COLLISION_TOL
+        else:
+            squeezed = False
+    finally:
+        _retire(world)
     if squeezed or not all(math.isfinite(v) for v in xs + ys + vxs + vys):
         return np.array(state, dtype=np.float64, copy=True), True
 
@@ -463,7 +694,6 @@ def simulate_step(
         vys[held] = 0.0
         held = -1
 
-    _KEEPALIVE[0] = world
     out = [tx, ty, float(held), grip]
     for i in range(len(xs)):
         out.extend((xs[i], ys[i], vxs[i], vys[i]))
@@ -515,7 +745,9 @@ def _sample_floor_x(
     return None
 
 
-def _sample_block_xs(rng: np.random.Generator, num_obstacles: int, num_distractors: int) -> list[float] | None:
+def _sample_block_xs(
+    rng: np.random.Generator, num_obstacles: int, num_distractors: int
+) -> list[float] | None:
     """One attempt at sampling block centre xs (target, obstacles, distractors); None if it failed."""
     side = int(rng.integers(2))
     xs = [float(rng.uniform(*TARGET_X_RANGES[side]))]
@@ -607,7 +839,9 @@ def _check_layout_feasible(num_obstacles: int, num_distractors: int) -> None:
 # ---------------------------------------------------------------------------------------------------------
 # Argument validation
 # ---------------------------------------------------------------------------------------------------------
-def _check_int(name: str, value: Any, lo: int, hi: int | None = None, choices: Sequence[int] | None = None) -> int:
+def _check_int(
+    name: str, value: Any, lo: int, hi: int | None = None, choices: Sequence[int] | None = None
+) -> int:
     valid = f"one of {list(choices)}" if choices is not None else f"an int in [{lo}, {hi if hi else 'inf'})"
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise ValueError(f"{name}={value!r} is invalid: must be {valid}")
@@ -682,7 +916,9 @@ class Obstacle2DEnv(gymnasium.Env):
     ) -> None:
         self.num_envs = _check_int("num_envs", num_envs, 1)
         self.num_obstacles = _check_int("num_obstacles", num_obstacles, 0, choices=VALID_NUM_OBSTACLES)
-        self.num_distractors = _check_int("num_distractors", num_distractors, 0, choices=VALID_NUM_DISTRACTORS)
+        self.num_distractors = _check_int(
+            "num_distractors", num_distractors, 0, choices=VALID_NUM_DISTRACTORS
+        )
         self.block_mass = _check_float("block_mass", block_mass, 0.0, lo_inclusive=False)
         self.friction = _check_float("friction", friction, 0.0, lo_inclusive=True)
         self.max_episode_steps = _check_int("max_episode_steps", max_episode_steps, 1)
@@ -832,7 +1068,9 @@ class Obstacle2DEnv(gymnasium.Env):
             raise ValueError("state contains non-finite values")
         held = state[:, HELD_IDX]
         if np.any((held != np.round(held)) | (held < -1) | (held >= self.num_blocks)):
-            raise ValueError(f"state held index {held.tolist()} must be -1 or an int in [0, {self.num_blocks})")
+            raise ValueError(
+                f"state held index {held.tolist()} must be -1 or an int in [0, {self.num_blocks})"
+            )
         self._state = state
         self._has_reset = True
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 from PIL import Image, ImageDraw
-
 from slap_bench.tasks.obstacle2d.env import (
     BLOCK_OFFSET,
     BLOCK_SIZE,

@@ -12,13 +12,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
-
-from slap_bench.abstractions.operators import GroundOperator, PlanningDomain
-from slap_bench.abstractions.predicates import Predicate
-from slap_bench.abstractions.skills import Skill
-from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState
-from slap_bench.abstractions.system import System
 from slap_bench.tasks.obstacle2d.env import (
     BLOCK_SIZE,
     FLOOR_REST_Y,
@@ -29,6 +22,12 @@ from slap_bench.tasks.obstacle2d.env import (
     TARGET_REGION_WIDTH,
     Obstacle2DEnv,
 )
+
+from slap_bench.abstractions.operators import GroundOperator, PlanningDomain
+from slap_bench.abstractions.predicates import Predicate
+from slap_bench.abstractions.skills import Skill
+from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState
+from slap_bench.abstractions.system import System
 
 DOMAIN_FILE = Path(__file__).with_name("domain.pddl")
 
@@ -49,75 +48,79 @@ FEATURES = {
 
 
 # ---- predicates (each evaluates all groundings at once) --------------------------------------------
-def _resting(s: ObjectCentricState) -> torch.Tensor:
-    """(B, n_blocks): block lies on the floor and is not held."""
-    y = s.column("block", "y")
-    return (s.column("block", "held") < 0.5) & ((y - FLOOR_REST_Y).abs() < REST_TOL_Y)
+# Surfaces are always ordered (table, target_region) (see Obstacle2DSystem.objects), so per-surface
+# values are stacked in that order along the last dim.
+def _blocks(s: ObjectCentricState) -> dict[str, np.ndarray]:
+    """Per-block flags shared by the predicates, each (B, n_blocks) bool; computed once per state."""
+
+    def compute() -> dict[str, np.ndarray]:
+        blocks = s.features["block"]
+        held = blocks[..., 4] > 0.5
+        dx = np.abs(blocks[..., 0] - TARGET_REGION_CENTER_X)
+        resting = ~held & (np.abs(blocks[..., 1] - FLOOR_REST_Y) < REST_TOL_Y)
+        over_region = ~held & (dx < (BLOCK_SIZE + TARGET_REGION_WIDTH) / 2 - OVERLAP_MARGIN)
+        overlap = resting & over_region
+        shared = overlap.sum(axis=1, keepdims=True) > 1
+        return {
+            "held": held,
+            "resting": resting,
+            "over_region": over_region,
+            "overlap": overlap,
+            "inside": resting & (dx <= GOAL_TOL_X),
+            "only": overlap & ~shared,
+            "shared": overlap & shared,
+        }
+
+    return s.memo("obstacle2d.blocks", compute)
 
 
-def _overlaps_region(s: ObjectCentricState) -> torch.Tensor:
-    """(B, n_blocks): a free (not held) block overlaps the region's x-extent."""
-    reach = (BLOCK_SIZE + TARGET_REGION_WIDTH) / 2 - OVERLAP_MARGIN
-    free = s.column("block", "held") < 0.5
-    return free & ((s.column("block", "x") - TARGET_REGION_CENTER_X).abs() < reach)
+def _with_table(on_table: np.ndarray, on_target: np.ndarray) -> np.ndarray:
+    """(B, n_blocks, 2): values for (table, target_region)."""
+    return np.stack([on_table, on_target], axis=2)
 
 
-def _inside_region(s: ObjectCentricState) -> torch.Tensor:
-    return _resting(s) & ((s.column("block", "x") - TARGET_REGION_CENTER_X).abs() <= GOAL_TOL_X)
+def _on(s: ObjectCentricState) -> np.ndarray:
+    b = _blocks(s)
+    return _with_table(b["resting"] & ~b["over_region"], b["inside"])
 
 
-def _per_surface(s: ObjectCentricState, on_table: torch.Tensor, on_target: torch.Tensor) -> torch.Tensor:
-    """Stack per-block values for (table, target_region) into (B, n_blocks, 2) in surface order."""
-    cols = {TABLE.name: on_table, TARGET_REGION.name: on_target}
-    return torch.stack([cols[o.name] for o in s.objects_of("surface")], dim=2)
+def _overlap(s: ObjectCentricState) -> np.ndarray:
+    b = _blocks(s)
+    return _with_table(np.zeros_like(b["overlap"]), b["overlap"])
 
 
-def _on(s: ObjectCentricState) -> torch.Tensor:
-    resting = _resting(s)
-    return _per_surface(s, resting & ~_overlaps_region(s), _inside_region(s))
+def _only_overlap(s: ObjectCentricState) -> np.ndarray:
+    b = _blocks(s)
+    return _with_table(np.zeros_like(b["only"]), b["only"])
 
 
-def _overlap(s: ObjectCentricState) -> torch.Tensor:
-    overlap = _resting(s) & _overlaps_region(s)
-    return _per_surface(s, torch.zeros_like(overlap), overlap)
+def _shared_overlap(s: ObjectCentricState) -> np.ndarray:
+    b = _blocks(s)
+    return _with_table(np.zeros_like(b["shared"]), b["shared"])
 
 
-def _overlap_count(s: ObjectCentricState) -> torch.Tensor:
-    return (_resting(s) & _overlaps_region(s)).sum(dim=1, keepdim=True)
+def _holding(s: ObjectCentricState) -> np.ndarray:
+    return _blocks(s)["held"][:, None, :]
 
 
-def _only_overlap(s: ObjectCentricState) -> torch.Tensor:
-    overlap = _resting(s) & _overlaps_region(s)
-    only = overlap & (_overlap_count(s) == 1)
-    return _per_surface(s, torch.zeros_like(only), only)
+def _gripper_empty(s: ObjectCentricState) -> np.ndarray:
+    return ~_blocks(s)["held"].any(axis=1, keepdims=True)
 
 
-def _shared_overlap(s: ObjectCentricState) -> torch.Tensor:
-    overlap = _resting(s) & _overlaps_region(s)
-    shared = overlap & (_overlap_count(s) > 1)
-    return _per_surface(s, torch.zeros_like(shared), shared)
-
-
-def _holding(s: ObjectCentricState) -> torch.Tensor:
-    return (s.column("block", "held") > 0.5)[:, None, :]
-
-
-def _gripper_empty(s: ObjectCentricState) -> torch.Tensor:
-    return s.column("robot", "holding") < 0.5
-
-
-def _clear(s: ObjectCentricState) -> torch.Tensor:
+def _clear(s: ObjectCentricState) -> np.ndarray:
     """The table is always clear; the region is clear when no free block overlaps it."""
-    blocked = _overlaps_region(s).any(dim=1)
-    return torch.stack([torch.ones_like(blocked) if o == TABLE else ~blocked for o in s.objects_of("surface")], dim=1)
+    blocked = _blocks(s)["over_region"].any(axis=1)
+    return np.stack([np.ones_like(blocked), ~blocked], axis=1)
 
 
-def _is_target(s: ObjectCentricState) -> torch.Tensor:
-    flags = torch.tensor([o == TARGET_REGION for o in s.objects_of("surface")])
-    return flags.expand(s.batch_size, -1)
+_IS_TARGET = np.array([[False, True]])
 
 
-def _not_is_target(s: ObjectCentricState) -> torch.Tensor:
+def _is_target(s: ObjectCentricState) -> np.ndarray:
+    return np.broadcast_to(_IS_TARGET, (s.batch_size, 2))
+
+
+def _not_is_target(s: ObjectCentricState) -> np.ndarray:
     return ~_is_target(s)
 
 
@@ -139,12 +142,12 @@ class _MoveSkill(Skill):
     """Shared motion: rise to a safe travel height, move across, descend; exact (kinematic gripper)."""
 
     def _scene(self, state: ObjectCentricState) -> tuple[float, float, bool, np.ndarray, np.ndarray]:
-        robot = state.vector(ROBOT)[0].numpy()
-        blocks = state.features["block"][0].numpy()
+        robot = state.vector(ROBOT)[0]
+        blocks = state.features["block"][0]
         return float(robot[0]), float(robot[1]), bool(robot[2] > 0.5), blocks[:, 0], blocks[:, 1:5]
 
     def _travel_height(self, state: ObjectCentricState, holding: bool) -> float:
-        blocks = state.features["block"][0].numpy()
+        blocks = state.features["block"][0]
         free = blocks[:, 4] < 0.5
         top = float((blocks[free, 1] + BLOCK_SIZE / 2).max()) if free.any() else 0.0
         below = GRIPPER_SIZE / 2 + (BLOCK_SIZE if holding else 0.0)
@@ -208,8 +211,12 @@ def free_floor_spot(state: ObjectCentricState, held: Object, gap: float = 0.01) 
     """The x on the floor, off the target region and clear of other blocks, nearest the gripper."""
     half = BLOCK_SIZE / 2
     lo, hi = half, 1.0 - half
-    forbidden = [(TARGET_REGION_CENTER_X - (TARGET_REGION_WIDTH / 2 + half + gap),
-                  TARGET_REGION_CENTER_X + (TARGET_REGION_WIDTH / 2 + half + gap))]
+    forbidden = [
+        (
+            TARGET_REGION_CENTER_X - (TARGET_REGION_WIDTH / 2 + half + gap),
+            TARGET_REGION_CENTER_X + (TARGET_REGION_WIDTH / 2 + half + gap),
+        )
+    ]
     for block in state.objects_of("block"):
         if block == held:
             continue
@@ -217,7 +224,9 @@ def free_floor_spot(state: ObjectCentricState, held: Object, gap: float = 0.01) 
         forbidden.append((x - BLOCK_SIZE - gap, x + BLOCK_SIZE + gap))
     free = [(lo, hi)]
     for a, b in forbidden:
-        free = [seg for s0, s1 in free for seg in ((s0, min(s1, a)), (max(s0, b), s1)) if seg[1] - seg[0] > 1e-9]
+        free = [
+            seg for s0, s1 in free for seg in ((s0, min(s1, a)), (max(s0, b), s1)) if seg[1] - seg[0] > 1e-9
+        ]
     if not free:
         return None
     gx = float(state.get(ROBOT, "x")[0])
@@ -253,7 +262,9 @@ class Obstacle2DSystem(System):
         self._objects = (ROBOT, *(Object(n, "block") for n in self.block_names), TABLE, TARGET_REGION)
 
     def make_env(self, num_envs: int = 1, render: bool = False) -> Obstacle2DEnv:
-        return Obstacle2DEnv(num_envs=num_envs, render_mode="rgb_array" if render else None, **self.env_kwargs)
+        return Obstacle2DEnv(
+            num_envs=num_envs, render_mode="rgb_array" if render else None, **self.env_kwargs
+        )
 
     @property
     def objects(self) -> tuple[Object, ...]:
@@ -265,19 +276,18 @@ class Obstacle2DSystem(System):
 
     def state_from_array(self, states: np.ndarray) -> ObjectCentricState:
         """Object-centric view of simulator state vectors ``(B, state_dim)`` (see the env's layout)."""
-        s = torch.as_tensor(np.asarray(states, dtype=np.float64), dtype=torch.float32)
+        s = np.asarray(states, dtype=np.float64)
         batch = s.shape[0]
-        held = s[:, 2].round().long()
+        held = np.rint(s[:, 2]).astype(np.int64)
         blocks = s[:, 4:].reshape(batch, -1, 4)
-        n = blocks.shape[1]
-        held_flags = (held[:, None] == torch.arange(n)[None, :]).float()
-        robot = torch.stack([s[:, 0], s[:, 1], (held >= 0).float(), s[:, 3]], dim=1)[:, None, :]
+        held_flags = (held[:, None] == np.arange(blocks.shape[1])[None, :]).astype(np.float64)
+        robot = np.stack([s[:, 0], s[:, 1], (held >= 0).astype(np.float64), s[:, 3]], axis=1)[:, None, :]
         return ObjectCentricState(
             self._objects,
             {
                 "robot": robot,
-                "block": torch.cat([blocks, held_flags[..., None]], dim=2),
-                "surface": torch.zeros(batch, 2, 0),
+                "block": np.concatenate([blocks, held_flags[..., None]], axis=2),
+                "surface": np.zeros((batch, 2, 0)),
             },
             FEATURES,
         )

@@ -1,0 +1,262 @@
+"""The abstract planning graph (BFS) and the path-dependent searches over it, on hand-made graphs."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import pytest
+
+from slap_bench.abstractions.operators import PlanningDomain
+from slap_bench.abstractions.structs import GroundAtom, Object
+from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
+from slap_bench.planning.search import EdgeOutcome, explore_paths, shortest_plan
+
+# ---- build_graph on a hand-made domain ----------------------------------------------------------------
+FLIP = """(define (domain flip)
+  (:requirements :strips :typing)
+  (:types thing)
+  (:predicates (P ?x - thing) (Q ?x - thing) (Never ?x - thing))
+  (:action MakeQ :parameters (?x - thing) :precondition (P ?x) :effect (and (Q ?x) (not (P ?x))))
+  (:action MakeP :parameters (?x - thing) :precondition (Q ?x) :effect (and (P ?x) (not (Q ?x)))))"""
+
+A, B, C = Object("a", "thing"), Object("b", "thing"), Object("c", "thing")
+
+
+def atoms(*pairs: tuple[str, Object]) -> frozenset[GroundAtom]:
+    return frozenset(GroundAtom(p, (o,)) for p, o in pairs)
+
+
+def factory_recording(made: list):
+    def factory(op):
+        made.append(op)
+        return lambda: ("controller", str(op))
+
+    return factory
+
+
+def test_build_graph_bfs_ids_edges_and_goal():
+    domain = PlanningDomain.from_pddl(FLIP)
+    ops = domain.ground_all((A, B))  # MakeP(a), MakeP(b), MakeQ(a), MakeQ(b)
+    made: list = []
+    init = atoms(("P", A), ("P", B))
+    goal = atoms(("Q", A), ("Q", B))
+    g = build_graph(init, goal, ops, factory_recording(made))
+    assert g.nodes == [
+        init,
+        atoms(("Q", A), ("P", B)),
+        atoms(("P", A), ("Q", B)),
+        goal,
+    ]
+    assert g.node_ids == {n: i for i, n in enumerate(g.nodes)}
+    assert [(e.source, e.target, e.label) for e in g.edges] == [
+        (0, 1, "MakeQ(a)"),
+        (0, 2, "MakeQ(b)"),
+        (1, 0, "MakeP(a)"),  # edges back to older nodes are kept
+        (1, 3, "MakeQ(b)"),
+        (2, 0, "MakeP(b)"),
+        (2, 3, "MakeQ(a)"),
+    ]
+    assert g.goal_nodes == {3}
+    assert all(not e.is_shortcut and e.operator is not None and e.label == str(e.operator) for e in g.edges)
+    assert [str(op) for op in made] == [e.label for e in g.edges]
+    assert g.edges[3].make_controller() == ("controller", "MakeQ(b)")
+    assert [e.target for e in g.forward_edges(1)] == [3]
+    assert g.out_edges[1] == [g.edges[2], g.edges[3]]
+    assert g.has_option_edge(0, 1) and g.has_option_edge(1, 0) and not g.has_option_edge(0, 3)
+    assert g.shortcut_pairs() == [(0, 3), (1, 2)]
+
+
+def test_build_graph_stops_at_first_goal_node_popped():
+    ops = PlanningDomain.from_pddl(FLIP).ground_all((A, B, C))
+    init = atoms(("P", A), ("P", B), ("P", C))
+    g = build_graph(init, atoms(("Q", A)), ops, factory_recording([]))
+    # Node 0 is expanded (three children); node 1 = Q(a) is the first goal popped, nothing else expands.
+    assert len(g.nodes) == 4
+    assert g.nodes[1] == atoms(("Q", A), ("P", B), ("P", C))
+    assert g.goal_nodes == {1}
+    assert [(e.source, e.target) for e in g.edges] == [(0, 1), (0, 2), (0, 3)]
+
+
+def test_build_graph_full_space_and_max_nodes():
+    ops = PlanningDomain.from_pddl(FLIP).ground_all((A, B, C))
+    init = atoms(("P", A), ("P", B), ("P", C))
+    unreachable = atoms(("Never", A))
+    full = build_graph(init, unreachable, ops, factory_recording([]))
+    assert len(full.nodes) == 8 and full.goal_nodes == set()
+    assert len(full.edges) == 8 * 3  # every state has one applicable flip per object
+    assert len(full.shortcut_pairs()) == 8 * 7 // 2 - 12  # 12 undirected option pairs in a 3-cube
+    limited = build_graph(init, unreachable, ops, factory_recording([]), max_nodes=2)
+    assert len(limited.nodes) == 1 + 3 + 2  # node 0 and node 1 expanded, node 1 adds two new states
+    assert {e.source for e in limited.edges} == {0, 1}
+    # A goal reached but never popped still counts as a goal node.
+    g = build_graph(init, atoms(("Q", B)), ops, factory_recording([]), max_nodes=1)
+    assert g.goal_nodes == {2}
+
+
+def test_build_graph_start_is_goal():
+    ops = PlanningDomain.from_pddl(FLIP).ground_all((A,))
+    g = build_graph(atoms(("Q", A)), atoms(("Q", A)), ops, factory_recording([]))
+    assert len(g.nodes) == 1 and g.edges == [] and g.goal_nodes == {0}
+
+
+# ---- hand-made graphs for the searches ----------------------------------------------------------------
+def make_graph(n: int, edges: list[tuple[int, int, str]], goals: set[int]) -> PlanningGraph:
+    g = PlanningGraph()
+    for i in range(n):
+        g.add_node(frozenset({GroundAtom("N", (Object(f"n{i}", "node"),))}))
+    for s, t, label in edges:
+        g.add_edge(Edge(s, t, label, lambda: None))
+    g.goal_nodes = set(goals)
+    return g
+
+
+Sim = Callable[[Edge, object, tuple[int, ...]], EdgeOutcome | None]
+
+
+def recording(fn: Callable[[Edge, object, tuple[int, ...]], EdgeOutcome | None], log: list) -> Sim:
+    def simulate(edge, state, path):
+        log.append((edge.label, path, state))
+        return fn(edge, state, path)
+
+    return simulate
+
+
+def fixed_costs(costs: dict[str, int | None]) -> Sim:
+    def simulate(edge, state, path):
+        c = costs[edge.label]
+        return None if c is None else EdgeOutcome(c, (*state, edge.label))
+
+    return simulate
+
+
+def test_shortest_plan_finds_cheapest_path():
+    g = make_graph(4, [(0, 1, "a"), (1, 3, "b"), (0, 2, "c"), (2, 3, "d"), (0, 3, "e")], {3})
+    log: list = []
+    plan = shortest_plan(g, 0, (), recording(fixed_costs({"a": 1, "b": 10, "c": 2, "d": 2, "e": 5}), log))
+    assert plan is not None
+    assert plan.cost == 4
+    assert plan.nodes == [0, 2, 3]
+    assert [e.label for e in plan.edges] == ["c", "d"]
+    assert [o.cost for o in plan.outcomes] == [2, 2]
+    assert plan.outcomes[-1].end_state == ("c", "d")  # each edge starts from the state its path reached
+    assert plan.simulations == len(log)
+    assert ("d", (0, 2), ("c",)) in log
+
+
+def test_shortest_plan_failure_drops_edge_for_that_path_only():
+    # 2->3 fails when the path went through node 1, succeeds when it came straight from 0.
+    g = make_graph(4, [(0, 1, "a"), (0, 2, "b"), (1, 2, "c"), (2, 3, "d")], {3})
+
+    def simulate(edge, state, path):
+        if edge.label == "d" and 1 in path:
+            return None
+        return EdgeOutcome({"a": 1, "b": 3, "c": 1, "d": 1}[edge.label], (*state, edge.label))
+
+    log: list = []
+    plan = shortest_plan(g, 0, (), recording(simulate, log))
+    assert plan is not None
+    assert plan.nodes == [0, 2, 3] and plan.cost == 4
+    tried = [(label, path) for label, path, _ in log if label == "d"]
+    assert tried == [("d", (0, 1, 2)), ("d", (0, 2))]  # the cheaper arrival failed first, then 0->2 worked
+
+
+def test_shortest_plan_reexpansion_finds_costlier_arrival_with_cheaper_continuation():
+    # Two ways into node 2: directly (cost 1, arrives "slow") or via node 1 (cost 3, arrives "fast");
+    # 2->3 costs 100 from a slow arrival and 1 from a fast one.
+    g = make_graph(4, [(0, 2, "a"), (0, 1, "b"), (1, 2, "c"), (2, 3, "d")], {3})
+
+    def simulate(edge, state, path):
+        if edge.label == "d":
+            return EdgeOutcome(1 if state == "fast" else 100, "done")
+        return EdgeOutcome({"a": 1, "b": 1, "c": 2}[edge.label], "fast" if edge.label == "c" else "slow")
+
+    best = shortest_plan(g, 0, "start", simulate)
+    assert best is not None
+    assert best.cost == 1 + 2 + 1 and best.nodes == [0, 1, 2, 3]
+    assert [e.label for e in best.edges] == ["b", "c", "d"]
+    assert best.expansions == 4  # node 2 is expanded once per arrival
+    greedy = shortest_plan(g, 0, "start", simulate, max_expansions_per_node=1)
+    assert greedy is not None
+    assert greedy.cost == 1 + 100 and greedy.nodes == [0, 2, 3]
+    assert greedy.expansions == 3
+
+
+def test_shortest_plan_stops_once_labels_cannot_beat_best_goal():
+    # Best goal path 0->1->4 costs 2; node 2 is reached at cost 5 and must never be expanded.
+    g = make_graph(5, [(0, 1, "a"), (1, 4, "b"), (0, 2, "c"), (2, 3, "d"), (3, 4, "e")], {4})
+    log: list = []
+    plan = shortest_plan(g, 0, (), recording(fixed_costs({"a": 1, "b": 1, "c": 5, "d": 1, "e": 1}), log))
+    assert plan is not None and plan.cost == 2 and plan.nodes == [0, 1, 4]
+    assert [label for label, _, _ in log] == ["a", "c", "b"]
+    assert plan.simulations == 3 and plan.expansions == 2
+
+
+def test_shortest_plan_does_not_push_labels_costlier_than_best():
+    # Goal found directly at cost 3 from node 0; 0->1 costs 3 too, so node 1 is never expanded.
+    g = make_graph(3, [(0, 1, "a"), (0, 2, "b"), (1, 2, "c")], {2})
+    log: list = []
+    plan = shortest_plan(g, 0, (), recording(fixed_costs({"a": 3, "b": 3, "c": 0}), log))
+    assert plan is not None and plan.nodes == [0, 2] and plan.cost == 3
+    assert "c" not in [label for label, _, _ in log]
+
+
+def test_shortest_plan_no_goal_reachable_and_trivial_start():
+    g = make_graph(3, [(0, 1, "a"), (1, 2, "b"), (0, 2, "c")], {2})
+    assert shortest_plan(g, 0, (), fixed_costs({"a": 1, "b": None, "c": None})) is None
+    unreachable = make_graph(3, [(0, 1, "a")], {2})
+    assert shortest_plan(unreachable, 0, (), fixed_costs({"a": 1})) is None
+    calls: list = []
+    at_goal = shortest_plan(make_graph(2, [(0, 1, "a")], {0}), 0, "s", recording(fixed_costs({"a": 1}), calls))
+    assert at_goal is not None and at_goal.cost == 0 and at_goal.nodes == [0] and at_goal.edges == []
+    assert calls == []
+
+
+# ---- explore_paths ------------------------------------------------------------------------------------
+def test_explore_paths_records_distinct_states_and_skips_duplicates():
+    # Two paths into node 2 (0->2 and 0->1->2); 2->3 continues.
+    g = make_graph(4, [(0, 1, "a"), (0, 2, "b"), (1, 2, "c"), (2, 3, "d")], {3})
+
+    def distinct(edge, state, path):
+        return EdgeOutcome(len(path), f"{state}{edge.label}")
+
+    log: list = []
+    ex = explore_paths(g, 0, "", recording(distinct, log), state_key=lambda s: s)
+    assert ex.observed_states == {0: [""], 1: ["a"], 2: ["b", "ac"], 3: ["bd", "acd"]}
+    assert ex.simulations == len(log) == 5
+    assert not ex.truncated
+    assert ex.edge_costs == {
+        ((0,), 0, 1): 1,
+        ((0,), 0, 2): 1,
+        ((0, 1), 1, 2): 2,
+        ((0, 2), 2, 3): 2,
+        ((0, 1, 2), 2, 3): 3,
+    }
+
+    def merging(edge, state, path):  # every path into a node ends in the same state
+        return EdgeOutcome(1, f"at{edge.target}")
+
+    log = []
+    ex = explore_paths(g, 0, "start", recording(merging, log), state_key=lambda s: s)
+    assert ex.observed_states == {0: ["start"], 1: ["at1"], 2: ["at2"], 3: ["at3"]}
+    # The second arrival at node 2 duplicates the first: 2->3 is simulated once, from path (0, 2) only.
+    assert [(label, path) for label, path, _ in log if label == "d"] == [("d", (0, 2))]
+    assert ex.simulations == 4
+
+
+def test_explore_paths_failed_edges_and_truncation():
+    g = make_graph(4, [(0, 1, "a"), (0, 2, "b"), (1, 2, "c"), (2, 3, "d")], {3})
+    ex = explore_paths(g, 0, (), fixed_costs({"a": 1, "b": None, "c": 2, "d": 1}), state_key=lambda s: s)
+    assert ex.observed_states == {0: [()], 1: [("a",)], 2: [("a", "c")], 3: [("a", "c", "d")]}
+    assert ((0,), 0, 2) not in ex.edge_costs and ex.simulations == 4
+    log: list = []
+    cut = explore_paths(g, 0, (), recording(fixed_costs({"a": 1, "b": 1, "c": 1, "d": 1}), log),
+                        state_key=lambda s: s, max_simulations=2)
+    assert cut.truncated and cut.simulations == 2 and len(log) == 2
+    assert set(cut.observed_states) == {0, 1, 2}
+
+
+@pytest.mark.parametrize("limit", [5, 6, None])
+def test_explore_paths_limit_not_hit(limit):
+    g = make_graph(4, [(0, 1, "a"), (0, 2, "b"), (1, 2, "c"), (2, 3, "d")], {3})
+    ex = explore_paths(g, 0, (), fixed_costs({"a": 1, "b": 1, "c": 1, "d": 1}), lambda s: s, limit)
+    assert ex.simulations == 5 and not ex.truncated

@@ -1,0 +1,146 @@
+"""End-to-end harness tests: smoke runs of both methods, resume, and every bad-input path."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from slap_bench.harness.results import decode_actions
+from slap_bench.run import main
+
+SMOKE = ["--env", "obstacle2d", "--preset", "smoke", "--no-progress", "--workers", "1"]
+
+
+def _run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "slap_bench.run", *args], capture_output=True, text=True,
+                          timeout=300)
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("smoke")
+    assert main(["--method", "slap", "pure_planning", *SMOKE, "--out", str(out), "--task-seeds", "10000", "10001",
+                 "10002"]) == 0
+    return out
+
+
+def _results(out: Path, method: str, name: str = "results.json") -> dict:
+    return json.loads((out / "obstacle2d" / method / "smoke" / name).read_text())
+
+
+def test_pure_planning_solves_and_counts_env_steps(smoke_run: Path) -> None:
+    res = _results(smoke_run, "pure_planning")
+    episodes = res["runs"][0]["episodes"]
+    assert [e["task_seed"] for e in episodes] == [10000, 10001, 10002]
+    for e in episodes:
+        assert e["success"]
+        steps = sum(s["steps"] for s in e["abstract_plan"])
+        assert e["plan_length"] == e["executed_steps"] == steps
+        assert len(decode_actions(e["actions_b64"], 3)) == steps  # every executed action is recorded
+        assert [s["edge"].split("(")[0] for s in e["abstract_plan"]] == [
+            "PickFromTarget", "Place", "Pick", "PlaceInTarget"]
+    assert res["summary"]["success_rate"] == 1.0
+
+
+def test_slap_smoke_run_records_shortcut_pipeline(smoke_run: Path) -> None:
+    res = _results(smoke_run, "slap")
+    run = res["runs"][0]
+    counts = run["shortcut_counts"]
+    assert counts["candidates"] >= counts["pruned"] >= counts["learned"] >= counts["used"] >= 0
+    assert counts["pruned"] > 0
+    assert run["train"]["env_steps"]["prune"] > 0 and run["train"]["env_steps"]["train"] > 0
+    for e in run["episodes"]:
+        assert e["success"]  # shortcuts may fail; the planner falls back on the given options
+        assert e["plan_length"] == sum(s["steps"] for s in e["abstract_plan"])
+    assert res["provenance"]["versions"]["torch"]
+    assert res["protocol"]["task_seeds"] == [10000, 10001, 10002]
+
+
+def test_rerun_resumes_and_never_overwrites(smoke_run: Path) -> None:
+    library = smoke_run / "obstacle2d" / "slap" / "smoke" / "seed0" / "shortcuts"
+    manifest = json.loads((library / "manifest.json").read_text())
+    before = {sid: (library / e["policy"]).stat().st_mtime_ns for sid, e in manifest["shortcuts"].items()}
+    assert main(["--method", "slap", *SMOKE, "--out", str(smoke_run), "--task-seeds", "10000"]) == 0
+    after = {sid: (library / e["policy"]).stat().st_mtime_ns for sid, e in manifest["shortcuts"].items()}
+    assert before == after  # finished shortcuts were not retrained
+    second = _results(smoke_run, "slap", "results.1.json")
+    assert second["runs"][0]["train"]["resumed"] is True
+    assert _results(smoke_run, "slap")["protocol"]["task_seeds"] == [10000, 10001, 10002]  # first file intact
+
+
+def test_interrupted_training_resumes_missing_shortcuts(smoke_run: Path, tmp_path: Path) -> None:
+    import shutil
+
+    src = smoke_run / "obstacle2d" / "slap" / "smoke" / "seed0"
+    dst = tmp_path / "obstacle2d" / "slap" / "smoke" / "seed0"
+    shutil.copytree(src, dst)
+    manifest_path = dst / "shortcuts" / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    victim, kept = sorted(manifest["shortcuts"])[0], sorted(manifest["shortcuts"])[1:]
+    del manifest["shortcuts"][victim]  # as if the run had been killed while training it
+    manifest_path.write_text(json.dumps(manifest))
+    stamps = {k: (dst / "shortcuts" / k / "policy.pt").stat().st_mtime_ns for k in kept}
+    assert main(["--method", "slap", *SMOKE, "--out", str(tmp_path), "--task-seeds", "10000"]) == 0
+    manifest = json.loads(manifest_path.read_text())
+    assert victim in manifest["shortcuts"] and manifest["shortcuts"][victim]["status"] == "done"
+    assert stamps == {k: (dst / "shortcuts" / k / "policy.pt").stat().st_mtime_ns for k in kept}
+
+
+def test_corrupt_checkpoint_is_reported_and_kept(smoke_run: Path, tmp_path: Path) -> None:
+    import shutil
+
+    shutil.copytree(smoke_run / "obstacle2d", tmp_path / "obstacle2d")
+    library = tmp_path / "obstacle2d" / "slap" / "smoke" / "seed0" / "shortcuts"
+    entry = sorted(json.loads((library / "manifest.json").read_text())["shortcuts"].items())[0]
+    policy = library / entry[1]["policy"]
+    policy.write_bytes(b"not a checkpoint")
+    proc = _run_cli("--method", "slap", *SMOKE, "--out", str(tmp_path), "--task-seeds", "10000")
+    assert proc.returncode == 2
+    assert str(policy) in proc.stderr and "sha256" in proc.stderr
+    assert policy.read_bytes() == b"not a checkpoint"  # nothing overwritten
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--method", "nope", "--env", "obstacle2d"], "invalid choice: 'nope'"),
+        (["--method", "slap", "--env", "mars"], "invalid choice: 'mars'"),
+        (["--method", "slap", "--env", "obstacle2d", "--preset", "huge"], "unknown preset 'huge'"),
+        (["--method", "slap", "--env", "obstacle2d", "--seed", "-1"], "invalid seed -1"),
+        (["--method", "slap", "--env", "obstacle2d", "--seed", "x"], "invalid seed 'x'"),
+        (["--method", "slap", "--env", "obstacle2d", "--seed", "1", "1"], "duplicate training seeds"),
+        (["--method", "slap", "--env", "obstacle2d", "--split", "mystery"], "unknown split 'mystery'"),
+        (["--method", "slap", "--env", "obstacle2d", "--task-seeds", "0"], "are training tasks"),
+        (["--method", "slap", "--env", "obstacle2d", "--workers", "0"], "expected a positive integer"),
+    ],
+)
+def test_bad_input_exits_2_with_a_clear_message(args: list[str], message: str, tmp_path: Path) -> None:
+    proc = _run_cli(*args, "--out", str(tmp_path))
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_bad_choice_lists_valid_choices(tmp_path: Path) -> None:
+    proc = _run_cli("--method", "nope", "--env", "obstacle2d", "--out", str(tmp_path))
+    assert "pure_planning" in proc.stderr and "slap" in proc.stderr
+    proc = _run_cli("--method", "slap", "--env", "obstacle2d", "--preset", "huge", "--out", str(tmp_path))
+    assert "default" in proc.stderr and "paper" in proc.stderr and "smoke" in proc.stderr
+
+
+def test_output_made_with_other_settings_is_refused(smoke_run: Path, tmp_path: Path) -> None:
+    import shutil
+
+    shutil.copytree(smoke_run / "obstacle2d", tmp_path / "obstacle2d")
+    # the library of seed 0 lives in seed0/: point seed 0's run at it but change the data fingerprint
+    data = tmp_path / "obstacle2d" / "slap" / "smoke" / "seed0" / "shortcuts" / "data.json"
+    content = json.loads(data.read_text())
+    content["fingerprint"] = "something-else"
+    data.write_text(json.dumps(content))
+    proc = _run_cli("--method", "slap", *SMOKE, "--out", str(tmp_path), "--task-seeds", "10000")
+    assert proc.returncode == 2
+    assert "other settings" in proc.stderr
