@@ -22,8 +22,15 @@ from slap_bench.harness.envs import ENVS
 from slap_bench.harness.method import RunContext
 from slap_bench.harness.methods import METHODS
 from slap_bench.harness.presets import PRESETS
-from slap_bench.harness.results import SCHEMA, episode_record, next_free_path, provenance, summarize
-from slap_bench.harness.splits import get_split, seeds_sha256
+from slap_bench.harness.results import (
+    checkpoint_sha256,
+    episode_record,
+    make_submission,
+    next_free_path,
+    provenance,
+    run_record,
+)
+from slap_bench.harness.splits import get_split
 from slap_bench.io import CorruptFileError, atomic_write_json
 
 EXIT_BAD_INPUT = 2
@@ -115,30 +122,24 @@ def main(argv: list[str] | None = None) -> int:
                 video_dir = run_dir / f"seed{seed}" / "videos" if args.video else None
                 episodes = method.evaluate(ctx, task_seeds, video_dir, args.video)
                 records = [episode_record(e) for e in episodes]
-                runs.append({
-                    "train_seed": seed if method.needs_training else None,
-                    "train": report,
-                    "shortcut_counts": _shortcut_counts(report, records),
-                    "episodes": records,
-                    "summary": summarize(records),
-                })
+                library = getattr(method, "library_dir", None)
+                manifest = library(ctx) / "manifest.json" if library is not None else None
+                runs.append(run_record(seed if method.needs_training else None, report, records,
+                                       _shortcut_counts(report, records), checkpoint_sha256(manifest)))
                 for r in records:
                     per_task.setdefault(method_name, {}).setdefault(r["task_seed"], []).append(r["plan_length"])
             system = env_spec.system_factory()()
-            results = {
-                "schema": SCHEMA,
-                "method": {"name": method_name, "description": method.description, "preset": preset.name,
-                           "preset_description": preset.description, "config": _config(preset)},
-                "benchmark": {"env": args.env, "env_id": env_spec.env_id, "env_kwargs": system.env_kwargs,
-                              "max_episode_steps": system.max_episode_steps},
-                "protocol": {"split": args.split if not args.task_seeds else "custom",
-                             "split_version": split.version if not args.task_seeds else None,
-                             "task_seeds": task_seeds, "task_seeds_sha256": seeds_sha256(task_seeds),
-                             "train_task_seeds": train_seeds, "episodes_per_task": 1},
-                "runs": runs,
-                "summary": summarize([r for run in runs for r in run["episodes"]]),
-                "provenance": provenance(command, started_at, time.perf_counter() - started),
-            }
+            custom = bool(args.task_seeds)
+            results = make_submission(
+                method={"name": method_name, "description": method.description, "preset": preset.name,
+                        "preset_description": preset.description, "config": _config(preset)},
+                env=args.env, env_id=env_spec.env_id, env_kwargs=system.env_kwargs,
+                max_episode_steps=system.max_episode_steps,
+                split={"name": "custom" if custom else args.split, "version": None if custom else split.version,
+                       "task_seeds": task_seeds},
+                train_task_seeds=train_seeds, runs=runs,
+                provenance=provenance(command, started_at, time.perf_counter() - started),
+            )
             path = next_free_path(run_dir / "results.json")
             atomic_write_json(path, results)
             written.append(path)

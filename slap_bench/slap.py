@@ -42,6 +42,7 @@ class SlapConfig:
     shortcut_horizon: int
     keep_grip: bool = False
     stochastic_policies: bool = True  # sample (seeded per start state) instead of taking the mean
+    shortcut_attempts: int = 3  # seeded samples of a stochastic shortcut tried per node pair at planning
     substitution: bool = True
     max_shortcuts: int = 150
     rl_step_budget: int | None = None  # total PPO env steps over all shortcuts (None: no cap)
@@ -208,6 +209,6 @@ def make_planner(system: System, config: SlapConfig, library_dir: Path | None) -
     learned = load_library(library_dir, system, config.ppo.net_arch)
     provider = shortcut_provider(
         system, learned, config.substitution, config.keep_grip, system.action_space.shape[0] - 1,
-        config.stochastic_policies,
+        config.stochastic_policies, config.shortcut_attempts,
     )
     return AbstractPlanner(system, config.planner, provider)

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from slap_bench.tasks.obstacle2d.system import Obstacle2DSystem
 
 from slap_bench.shortcuts.candidates import CollectedData, collect_candidates
+from slap_bench.tasks.obstacle2d.system import Obstacle2DSystem
 
 
 @pytest.fixture(scope="session")

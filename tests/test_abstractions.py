@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -26,28 +27,37 @@ OBJECTS = (B0, R0, B1, B2)
 FEATURE_NAMES = {"robot": ("x",), "block": ("x", "h")}
 
 
-def make_state() -> ObjectCentricState:
-    robot = torch.tensor([[[0.0]], [[1.0]], [[2.0]]])  # (3, 1, 1)
-    block = torch.tensor(
-        [
-            [[0.1, 0.9], [1.0, 0.1], [2.0, 0.7]],
-            [[0.1, 0.2], [1.2, 0.8], [5.0, 0.3]],
-            [[9.0, 0.6], [9.0, 0.6], [2.1, 0.0]],
-        ]
-    )  # (3, 3, 2)
-    return ObjectCentricState(OBJECTS, {"robot": robot, "block": block}, FEATURE_NAMES)
+ROBOT_X = [[[0.0]], [[1.0]], [[2.0]]]  # (3, 1, 1)
+BLOCKS = [
+    [[0.1, 0.9], [1.0, 0.1], [2.0, 0.7]],
+    [[0.1, 0.2], [1.2, 0.8], [5.0, 0.3]],
+    [[9.0, 0.6], [9.0, 0.6], [2.1, 0.0]],
+]  # (3, 3, 2)
 
 
-def near(s: ObjectCentricState) -> torch.Tensor:  # (B, n_robot, n_block)
-    return (s.column("robot", "x")[:, :, None] - s.column("block", "x")[:, None, :]).abs() < 0.5
+def make_state(lib: str = "numpy") -> ObjectCentricState:
+    """The same batch of 3 states with numpy or torch features (both are supported)."""
+    arr = np.asarray if lib == "numpy" else torch.tensor
+    return ObjectCentricState(OBJECTS, {"robot": arr(ROBOT_X), "block": arr(BLOCKS)}, FEATURE_NAMES)
 
 
-def tall(s: ObjectCentricState) -> torch.Tensor:  # (B, n_block)
+def zeros_bool(s: ObjectCentricState, *shape: int):
+    if isinstance(s.features["block"], torch.Tensor):
+        return torch.zeros(*shape, dtype=torch.bool)
+    return np.zeros(shape, dtype=bool)
+
+
+def near(s: ObjectCentricState):  # (B, n_robot, n_block)
+    r, b = s.column("robot", "x"), s.column("block", "x")
+    return abs(r[:, :, None] - b[:, None, :]) < 0.5
+
+
+def tall(s: ObjectCentricState):  # (B, n_block)
     return s.column("block", "h") > 0.5
 
 
-def first_and_last(s: ObjectCentricState) -> torch.Tensor:  # (B, n_block, n_block), true only at [0, 2]
-    out = torch.zeros(s.batch_size, 3, 3, dtype=torch.bool)
+def first_and_last(s: ObjectCentricState):  # (B, n_block, n_block), true only at [0, 2]
+    out = zeros_bool(s, s.batch_size, 3, 3)
     out[:, 0, 2] = True
     return out
 
@@ -59,16 +69,22 @@ PREDICATES = (
 )
 
 
-def test_object_centric_state_accessors():
-    s = make_state()
+LIBS = pytest.mark.parametrize("lib", ["numpy", "torch"])
+
+
+@LIBS
+def test_object_centric_state_accessors(lib):
+    s = make_state(lib)
     assert s.batch_size == 3
     assert s.objects_of("block") == [B0, B1, B2]
     assert s.row(B2) == 2 and s.row(R0) == 0
-    assert torch.equal(s.get(B1, "h"), torch.tensor([0.1, 0.8, 0.6]))
-    assert torch.equal(s.vector(R0), torch.tensor([[0.0], [1.0], [2.0]]))
+    assert np.allclose(np.asarray(s.get(B1, "h")), [0.1, 0.8, 0.6])
+    assert np.allclose(np.asarray(s.vector(R0)), [[0.0], [1.0], [2.0]])
+    assert np.allclose(np.asarray(s.column("block", "x")), [[0.1, 1.0, 2.0], [0.1, 1.2, 5.0], [9.0, 9.0, 2.1]])
     proj = s.projection([R0, B2])
-    assert proj.shape == (3, 3)
-    assert torch.equal(proj[1], torch.tensor([1.0, 5.0, 0.3]))
+    assert isinstance(proj, np.ndarray) and proj.dtype == np.float32 and proj.shape == (3, 3)
+    assert np.allclose(proj[1], [1.0, 5.0, 0.3])
+    assert s.projection([]).shape == (3, 0)
     assert s.object("b1") == B1
     with pytest.raises(KeyError, match="nope"):
         s.object("nope")
@@ -77,11 +93,12 @@ def test_object_centric_state_accessors():
 def test_object_centric_state_rejects_wrong_feature_shape():
     with pytest.raises(ValueError, match="block"):
         ObjectCentricState(
-            OBJECTS, {"robot": torch.zeros(3, 1, 1), "block": torch.zeros(3, 2, 2)}, FEATURE_NAMES
+            OBJECTS, {"robot": np.zeros((3, 1, 1)), "block": np.zeros((3, 2, 2))}, FEATURE_NAMES
         )
 
 
-def test_atom_table_mask_shape_and_atom_order():
+@LIBS
+def test_atom_table_mask_shape_and_atom_order(lib):
     table = AtomTable(PREDICATES, OBJECTS)
     blocks = [B0, B1, B2]
     expected = (
@@ -92,13 +109,15 @@ def test_atom_table_mask_shape_and_atom_order():
     assert list(table.atoms) == expected
     assert len(table) == 3 + 3 + 9
     assert table.index[GroundAtom("Pair", (B1, B0))] == 6 + 3
-    mask = table.evaluate(make_state())
-    assert mask.shape == (3, 15) and mask.dtype == torch.bool
+    mask = table.evaluate(make_state(lib))
+    assert tuple(mask.shape) == (3, 15)
+    assert mask.dtype == (torch.bool if lib == "torch" else np.bool_)
 
 
-def test_atom_table_values_follow_product_order():
+@LIBS
+def test_atom_table_values_follow_product_order(lib):
     table = AtomTable(PREDICATES, OBJECTS)
-    sets = table.abstract(make_state())
+    sets = table.abstract(make_state(lib))
     pair = {a for a in sets[0] if a.predicate == "Pair"}
     assert pair == {GroundAtom("Pair", (B0, B2))}  # a transposed reshape would give Pair(b2, b0)
     assert {a for a in sets[0] if a.predicate == "Near"} == {GroundAtom("Near", (R0, B0))}
@@ -110,23 +129,27 @@ def test_atom_table_values_follow_product_order():
     assert all(len(s) == len({a for a in s if a.predicate in ("Near", "Tall")}) + 1 for s in sets)
 
 
-def test_atom_table_set_mask_round_trip():
+@LIBS
+def test_atom_table_set_mask_round_trip(lib):
     table = AtomTable(PREDICATES, OBJECTS)
-    masks = table.evaluate(make_state())
+    masks = table.evaluate(make_state(lib))
     for row in masks:
         atoms = table.to_set(row)
-        assert torch.equal(table.to_mask(atoms), row)
+        assert len(atoms) == int(row.sum())
+        assert np.array_equal(np.asarray(table.to_mask(atoms)), np.asarray(row))
         assert table.to_set(table.to_mask(atoms)) == atoms
-    assert table.to_sets(masks) == table.abstract(make_state())
+    assert table.to_sets(masks) == table.abstract(make_state(lib))
+    assert table.to_set(table.to_mask(frozenset())) == frozenset()
     with pytest.raises(KeyError):
         table.to_mask(frozenset({GroundAtom("Tall", (R0,))}))
 
 
-def test_atom_table_wrong_shape_classifier_raises():
-    bad = Predicate("Near", ("robot", "block"), lambda s: torch.zeros(s.batch_size, 3, dtype=torch.bool))
-    table = AtomTable([bad, PREDICATES[1]], OBJECTS)
-    with pytest.raises(ValueError, match=r"Near.*\(3, 3\).*\(3, 1, 3\)"):
-        table.evaluate(make_state())
+@LIBS
+def test_atom_table_wrong_shape_classifier_raises(lib):
+    bad = Predicate("Near", ("robot", "block"), lambda s: zeros_bool(s, s.batch_size, 3))
+    table = AtomTable([PREDICATES[1], bad], OBJECTS)
+    with pytest.raises(ValueError, match=r"predicate Near returned shape \(3, 3\), expected \(3, 1, 3\)"):
+        table.evaluate(make_state(lib))
 
 
 def test_format_atoms_and_substitute():
@@ -171,6 +194,18 @@ def test_from_pddl_parses_operators_types_and_effects():
         d.operator("Nope")
 
 
+def test_from_pddl_sorts_many_operators_independently_of_file_order():
+    names = ["Op" + c for c in "FEDCBA"]
+    actions = "\n".join(
+        f"  (:action {n} :parameters (?x - thing) :precondition (P ?x) :effect (not (P ?x)))" for n in names
+    )
+    text = f"(define (domain many) (:requirements :strips :typing) (:types thing)\n" \
+           f"  (:predicates (P ?x - thing))\n{actions})"
+    d = PlanningDomain.from_pddl(text)
+    assert [op.name for op in d.operators] == sorted(names)
+    assert all(op.delete_effects == {LiftedAtom("P", ("x",))} and not op.add_effects for op in d.operators)
+
+
 @pytest.mark.parametrize(
     "text, message",
     [
@@ -196,11 +231,6 @@ def test_from_file_wraps_parse_errors_with_the_path(tmp_path: Path):
     assert [op.name for op in PlanningDomain.from_file(good).operators] == ["Aput", "Zpick"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="from_pddl lets the parser's lark.exceptions.UnexpectedToken escape for syntax errors "
-    "(only from_file wraps them in ValueError)",
-)
 def test_from_pddl_garbage_raises_value_error():
     with pytest.raises(ValueError):
         PlanningDomain.from_pddl("(define (domain")
@@ -254,11 +284,6 @@ def test_ground_all_full_typed_product_and_cached():
     assert d.ground_all(objects[:3]) is not ground and len(d.ground_all(objects[:3])) == 4
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="_GroundingCache keys on id(domain) without keeping the domain alive: a new domain that "
-    "reuses a freed domain's address gets the freed domain's ground operators",
-)
 def test_ground_all_is_not_confused_by_reused_object_ids():
     objs = (Object("b1", "block"),)
 

@@ -5,16 +5,24 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
+
 from slap_bench.tasks.obstacle2d import env as o2d
 from slap_bench.tasks.obstacle2d.env import (
     BLOCK_SIZE,
+    CEILING_Y,
     COLLISION_TOL,
     FLOOR_REST_Y,
+    FLOOR_Y,
     GRIPPER_SIZE,
     MAX_DELTA,
+    MIN_GAP,
     REST_TOL_Y,
     TARGET_REGION_CENTER_X,
     TARGET_REGION_WIDTH,
+    WALL_INNER_MAX,
+    WALL_INNER_MIN,
+    WORLD_MAX,
+    WORLD_MIN,
     Obstacle2DEnv,
     block_slice,
 )
@@ -22,6 +30,9 @@ from slap_bench.tasks.obstacle2d.env import (
 REGION_LO = TARGET_REGION_CENTER_X - TARGET_REGION_WIDTH / 2
 REGION_HI = TARGET_REGION_CENTER_X + TARGET_REGION_WIDTH / 2
 GRASP_GY = FLOOR_REST_Y + BLOCK_SIZE / 2 + GRIPPER_SIZE / 2  # gripper y that touches a floor block's top
+REACH = BLOCK_SIZE + MIN_GAP  # min centre distance of two floor blocks in sampled layouts
+OFF_REGION = ((0.0, 0.3), (0.7, 1.0))  # centre x of a floor block fully off the region
+FEASIBLE = [(1, 0), (1, 1), (1, 2), (2, 0), (2, 1)]  # (num_obstacles, num_distractors)
 
 
 # -------------------------------------------------------------------------------------------------------
@@ -51,15 +62,35 @@ def fresh_env(**kwargs) -> Obstacle2DEnv:
     return env
 
 
+def _expert_queue(xs: list[float]) -> list[tuple[int, float]]:
+    """(block, destination x) moves: each obstacle into its own free floor slot, then the target.
+
+    Obstacles are the blocks overlapping the region. With two obstacles, the one moved first goes to a
+    slot that the other one does not block.
+    """
+    obstacles = [i for i in range(1, len(xs)) if abs(xs[i] - 0.5) < 0.2]
+    staying = [x for i, x in enumerate(xs) if i not in obstacles]
+    slots = o2d._free_slots(staying)
+    assert len(slots) >= len(obstacles), "the layout leaves too few free slots"
+    if len(obstacles) == 1:
+        return [(obstacles[0], slots[0]), (0, 0.5)]
+    for first, second in (obstacles, obstacles[::-1]):
+        for s_first in slots:
+            if abs(s_first - xs[second]) < REACH:
+                continue  # the obstacle that is still there blocks this slot
+            s_second = next(s for s in slots if s != s_first)
+            return [(first, s_first), (second, s_second), (0, 0.5)]
+    raise AssertionError("no order moves both obstacles into free slots")
+
+
 def expert_action(state: np.ndarray, plan: dict) -> np.ndarray:
-    """A scripted solver: move each obstacle to the free side (stacking them), then place the target."""
+    """A scripted solver: move each obstacle into a free floor slot, then place the target."""
     gx, gy, held = state[0], state[1], int(state[2])
     n = (len(state) - 4) // 4
     xs = [state[4 + 4 * i] for i in range(n)]
     ys = [state[5 + 4 * i] for i in range(n)]
     if "queue" not in plan:
-        free_x = 0.85 if xs[0] < 0.5 else 0.15
-        plan["queue"] = [(i, free_x) for i in range(1, n) if abs(xs[i] - 0.5) < 0.2] + [(0, 0.5)]
+        plan["queue"] = _expert_queue(xs)
         plan["stage"] = 0
     if not plan["queue"]:
         return np.zeros(3)
@@ -84,7 +115,7 @@ def expert_action(state: np.ndarray, plan: dict) -> np.ndarray:
             stage = 2
         else:
             return toward(gx, top, grip=1.0 if abs(gy - top) < 0.011 else 0.0)
-    if stage == 2:  # lift, carry, lower onto the floor or a stack at dest_x, release
+    if stage == 2:  # lift, carry, lower onto the floor (or whatever is below dest_x), release
         if abs(gx - dest_x) > 1e-9:
             return toward(dest_x, travel_y) if gy >= travel_y - 1e-9 else toward(gx, travel_y)
         below = [ys[i] + BLOCK_SIZE / 2 for i in range(n) if i != block and abs(xs[i] - dest_x) < BLOCK_SIZE]
@@ -254,7 +285,7 @@ def test_resting_blocks_stay_at_rest():
 # -------------------------------------------------------------------------------------------------------
 def test_gripper_pushes_block_horizontally():
     env = fresh_env()
-    env.set_state(make_state(env, (0.25, 0.11), [(0.1, FLOOR_REST_Y), (0.45, FLOOR_REST_Y)]))
+    env.set_state(make_state(env, (0.25, 0.11), [(0.02, FLOOR_REST_Y), (0.45, FLOOR_REST_Y)]))
     for _ in range(2):
         _, _, _, _, info = step1(env, dx=0.1)
         assert not info["collision"][0]
@@ -263,7 +294,7 @@ def test_gripper_pushes_block_horizontally():
     x1 = block_xy(env, 1)[0]
     assert x1 > 0.45 + 0.09  # pushed ahead of the gripper ...
     assert x1 - gx >= 0.2 - COLLISION_TOL  # ... without interpenetration
-    assert block_xy(env, 0)[0] == pytest.approx(0.1, abs=1e-3)  # the other block is untouched
+    assert block_xy(env, 0)[0] == pytest.approx(0.02, abs=1e-3)  # the other block is untouched
 
 
 def test_chain_push():
@@ -304,8 +335,25 @@ def test_descending_onto_block_reverts():
 
 def test_pushing_block_into_wall_reverts():
     env = fresh_env()
-    env.set_state(make_state(env, (0.65, 0.12), [(0.2, 0.1), (0.86, 0.1)]))
+    env.set_state(make_state(env, (0.78, 0.12), [(0.2, 0.1), (0.99, 0.1)]))
     _assert_reverts(env, (0.1, 0.0, 0.0))
+    env.set_state(make_state(env, (0.22, 0.12), [(0.01, 0.1), (0.8, 0.1)]))
+    _assert_reverts(env, (-0.1, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("direction", [-1.0, 1.0])
+def test_block_pushed_against_wall_stops_with_centre_at_world_bound(direction):
+    """The walls' inner faces are at -0.1 and 1.1: a block pushed against one has its centre at 0 or 1."""
+    env = fresh_env()
+    bound = WORLD_MIN if direction < 0 else WORLD_MAX
+    x0 = 0.5 - direction * 0.2  # the gripper starts beside the block, on the side away from the wall
+    env.set_state(make_state(env, (x0, 0.12), [(0.5, FLOOR_REST_Y), (1.0 - (0.5 + direction * 0.45), 0.1)]))
+    for _ in range(6):  # 0.5 -> wall needs 5 steps of 0.1 (the 6th is reverted or a no-op)
+        step1(env, dx=direction * 0.1)
+    x, y = block_xy(env, 0)
+    assert abs(x - bound) <= COLLISION_TOL
+    assert abs(y - FLOOR_REST_Y) < REST_TOL_Y
+    _assert_reverts(env, (direction * 0.1, 0.0, 0.0))  # further pushing presses it into the wall
 
 
 def test_lowering_held_block_onto_block_reverts_and_keeps_hold():
@@ -317,34 +365,81 @@ def test_lowering_held_block_onto_block_reverts_and_keeps_hold():
 
 def test_chain_push_into_wall_reverts():
     env = fresh_env(num_obstacles=2)
-    env.set_state(make_state(env, (0.26, 0.11), [(0.47, 0.1), (0.68, 0.1), (0.89, 0.1)]))
+    env.set_state(make_state(env, (0.36, 0.11), [(0.57, 0.1), (0.78, 0.1), (0.99, 0.1)]))
     _assert_reverts(env, (0.1, 0.0, 0.0))
     _, _, _, _, info = step1(env, dx=-0.1)  # moving away is allowed
     assert not info["collision"][0]
 
 
-def test_nothing_leaves_world_under_random_actions():
-    env = Obstacle2DEnv(num_obstacles=2)
-    env.reset(seed=123)
-    rng = np.random.default_rng(0)
+def test_world_bounds_constants():
+    assert (WORLD_MIN, WORLD_MAX) == (0.0, 1.0)  # range of box centres
+    assert WALL_INNER_MIN == pytest.approx(-0.1) and WALL_INNER_MAX == pytest.approx(1.1)
+    assert FLOOR_Y == 0.0 and CEILING_Y == pytest.approx(1.1) and FLOOR_REST_Y == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize(
+    ("gripper", "held", "action", "expect"),
+    [
+        ((0.05, 0.7), -1, (-0.1, 0.0), (0.0, 0.7)),  # left: centre x >= 0
+        ((0.95, 0.7), -1, (0.1, 0.0), (1.0, 0.7)),  # right: centre x <= 1
+        ((0.5, 0.95), -1, (0.0, 0.1), (0.5, 1.0)),  # ceiling: centre y <= 1
+        ((0.5, 0.15), -1, (0.0, -0.1), (0.5, 0.1)),  # floor: gripper bottom >= 0
+        ((0.5, 0.35), 0, (0.0, -0.1), (0.5, 0.3)),  # floor while holding: held block bottom >= 0
+        ((0.0, 0.5), 0, (-0.1, 0.1), (0.0, 0.6)),  # holding against the left wall
+        ((1.0, 0.95), 0, (0.1, 0.1), (1.0, 1.0)),  # holding in the top right corner
+    ],
+)
+def test_gripper_target_clipped_to_centre_range(gripper, held, action, expect):
+    env = fresh_env()
+    gx, gy = gripper
+    if held == 0:  # block 0 hangs below the gripper, block 1 rests far away
+        blocks = [(gx, gy - 0.2), (0.8 if gx < 0.5 else 0.2, FLOOR_REST_Y)]
+    else:
+        blocks = [(0.25, FLOOR_REST_Y), (0.75, FLOOR_REST_Y)]
+    env.set_state(make_state(env, gripper, blocks, held=held))
+    _, _, _, _, info = step1(env, *action, grip=0.0)
+    assert not info["collision"][0]
+    s = env.get_state()[0]
+    np.testing.assert_allclose(s[:2], expect, atol=1e-12)
+    assert WORLD_MIN <= s[0] <= WORLD_MAX and WORLD_MIN <= s[1] <= WORLD_MAX
+    if held == 0:
+        np.testing.assert_allclose(block_xy(env, 0), [s[0], s[1] - 0.2], atol=1e-12)
+        assert block_xy(env, 0)[1] - BLOCK_SIZE / 2 >= FLOOR_Y - 1e-12
+
+
+@pytest.mark.parametrize(("num_obstacles", "num_distractors", "seed"), [(2, 0, 123), (1, 2, 321), (2, 1, 7)])
+def test_nothing_leaves_world_under_random_actions(num_obstacles, num_distractors, seed):
+    """No box centre leaves [0, 1]^2 (beyond the penetration tolerance) and no body enters a wall."""
+    env = Obstacle2DEnv(num_obstacles=num_obstacles, num_distractors=num_distractors)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
     start = env.get_state()
-    moved = held_steps = 0
-    half = BLOCK_SIZE / 2
-    for t in range(2000):
+    moved = 0.0
+    lo_x = hi_x = 0.5  # extreme box centre x seen
+    tol = COLLISION_TOL + 1e-9
+    for t in range(1500):
         action = rng.uniform(env.single_action_space.low, env.single_action_space.high)
         if t % 4 == 0:  # dive more often, so that blocks get pushed and grasped
             action[1] = -0.1
+        if (t // 300) % 2 == 1:  # long drifts to each side, so that the walls get hit
+            action[0] = 0.1 if (t // 600) % 2 == 0 else -0.1
         env.step(action)
         s = env.get_state()[0]
-        boxes = [(s[0], s[1], GRIPPER_SIZE / 2)] + [
-            (s[block_slice(i)][0], s[block_slice(i)][1], half) for i in range(env.num_blocks)
+        gx, gy = s[0], s[1]
+        # The gripper is kinematic and clipped: exactly inside its centre range.
+        assert WORLD_MIN <= gx <= WORLD_MAX and FLOOR_Y + GRIPPER_SIZE / 2 <= gy <= WORLD_MAX
+        boxes = [(gx, gy, GRIPPER_SIZE / 2)] + [
+            (s[block_slice(i)][0], s[block_slice(i)][1], BLOCK_SIZE / 2) for i in range(env.num_blocks)
         ]
         for x, y, h in boxes:
-            assert -COLLISION_TOL <= x - h and x + h <= 1.0 + COLLISION_TOL
-            assert -COLLISION_TOL <= y - h and y + h <= 1.0 + COLLISION_TOL
-        held_steps += s[o2d.HELD_IDX] >= 0
+            assert WORLD_MIN - tol <= x <= WORLD_MAX + tol and WORLD_MIN - tol <= y <= WORLD_MAX + tol
+            assert WALL_INNER_MIN - tol <= x - h and x + h <= WALL_INNER_MAX + tol
+            assert FLOOR_Y - tol <= y - h and y + h <= CEILING_Y + tol
+        lo_x = min(lo_x, min(b[0] for b in boxes))
+        hi_x = max(hi_x, max(b[0] for b in boxes))
         moved = max(moved, np.abs(s[4:] - start[0, 4:]).reshape(-1, 4)[:, 0].max())
     assert moved > 0.05  # the random policy did interact with the blocks
+    assert lo_x < 0.05 and hi_x > 0.95  # and boxes came near both walls
 
 
 # -------------------------------------------------------------------------------------------------------
@@ -358,9 +453,9 @@ def _rollout(env: Obstacle2DEnv, actions: np.ndarray) -> np.ndarray:
     return np.stack(states)
 
 
-def _expert_actions(seed: int, num_obstacles: int, steps: int) -> np.ndarray:
-    """Actions of the scripted solver, recorded once (grasps, carries, stacking, drops)."""
-    env = Obstacle2DEnv(num_obstacles=num_obstacles)
+def _expert_actions(seed: int, num_obstacles: int, steps: int, num_distractors: int = 0) -> np.ndarray:
+    """Actions of the scripted solver, recorded once (grasps, carries, drops)."""
+    env = Obstacle2DEnv(num_obstacles=num_obstacles, num_distractors=num_distractors)
     env.reset(seed=seed)
     plan: dict = {}
     actions = []
@@ -378,13 +473,15 @@ def _diving_random_actions(seed: int, steps: int) -> np.ndarray:
     return actions
 
 
-def test_scripted_solution_succeeds():
-    for seed, num_obstacles in [(0, 1), (1, 2), (2, 2)]:
-        env = Obstacle2DEnv(num_obstacles=num_obstacles)
+@pytest.mark.parametrize(("num_obstacles", "num_distractors"), FEASIBLE)
+def test_scripted_solution_succeeds(num_obstacles, num_distractors):
+    """The free floor slots of every sampled layout are usable: the obstacles fit there, then the target."""
+    for seed in range(3):
+        env = Obstacle2DEnv(num_obstacles=num_obstacles, num_distractors=num_distractors)
         env.reset(seed=seed)
         plan: dict = {}
         success = False
-        for _ in range(200):
+        for _ in range(250):
             _, _, terminated, _, info = env.step(expert_action(env.get_state()[0], plan))
             assert not info["collision"][0]
             if terminated[0]:
@@ -392,6 +489,9 @@ def test_scripted_solution_succeeds():
                 break
         assert success, f"scripted solver failed for seed {seed}"
         assert info["success"][0] and env.evaluate()["success"][0]
+        # the distractors were not moved and everything rests on the floor
+        s = env.get_state()[0]
+        assert np.all(np.abs(s[5::4] - FLOOR_REST_Y) < REST_TOL_Y)
 
 
 def test_determinism_same_seed_same_actions():
@@ -458,6 +558,22 @@ def test_fast_backend_matches_pymunk_reference():
         assert fast_col == ref_col
         np.testing.assert_array_equal(fast, ref)
         state = fast
+    # with distractors, and pushing blocks against both walls
+    env = Obstacle2DEnv(num_obstacles=1, num_distractors=2)
+    env.reset(seed=3)
+    state = env.get_state()[0]
+    actions = _diving_random_actions(5, 300)
+    actions[:150, 0] = 0.1
+    actions[150:, 0] = -0.1
+    collisions = 0
+    for a in actions:
+        fast, fast_col = o2d.simulate_step(state, a, 2.0, 0.3, backend="cffi")
+        ref, ref_col = o2d.simulate_step(state, a, 2.0, 0.3, backend="pymunk")
+        assert fast_col == ref_col
+        np.testing.assert_array_equal(fast, ref)
+        collisions += fast_col
+        state = fast
+    assert collisions > 0
 
 
 def test_stepped_states_never_interpenetrate():
@@ -477,11 +593,36 @@ def test_stepped_states_never_interpenetrate():
 # -------------------------------------------------------------------------------------------------------
 # Task distribution
 # -------------------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("num_obstacles", [1, 2])
-def test_reset_distribution_invariants(num_obstacles):
-    env = Obstacle2DEnv(num_obstacles=num_obstacles)
+def _max_free_slots(staying: list[float], limit: int) -> int:
+    """Independent brute force: most extra floor blocks (up to ``limit``) that fit off the region, keeping
+    ``MIN_GAP`` to ``staying`` and to each other. Optimal packings can be shifted onto critical points."""
+    critical = {x for lo, hi in OFF_REGION for x in (lo, hi)}
+    critical |= {p + d for p in staying for d in (-REACH, REACH)}
+    critical |= {c + d for c in list(critical) for d in (-REACH, REACH)}
+
+    def free(c: float, others: list[float]) -> bool:
+        in_range = any(lo - 1e-9 <= c <= hi + 1e-9 for lo, hi in OFF_REGION)
+        return in_range and all(abs(c - p) >= REACH - 1e-9 for p in others)
+
+    cands = sorted(c for c in critical if free(c, staying))
+    best = 0
+    for k in range(1, limit + 1):
+        if k == 1 and cands:
+            best = 1
+        if k == 2 and any(free(c2, [*staying, c1]) for c1 in cands for c2 in cands):
+            best = 2
+    return best
+
+
+@pytest.mark.parametrize(("num_obstacles", "num_distractors"), FEASIBLE)
+def test_reset_distribution_invariants(num_obstacles, num_distractors):
+    env = Obstacle2DEnv(num_obstacles=num_obstacles, num_distractors=num_distractors)
+    assert env.block_names == o2d.block_names_for(num_obstacles, num_distractors)
     sides = set()
-    for seed in range(200):
+    distractor_sides = set()
+    target_xs, gripper_xs = [], []
+    need = max(1, num_obstacles)
+    for seed in range(100):
         env.reset(seed=seed)
         s = env.get_state()[0]
         xs = np.array([s[block_slice(i)][0] for i in range(env.num_blocks)])
@@ -489,23 +630,90 @@ def test_reset_distribution_invariants(num_obstacles):
         vel = np.array([s[block_slice(i)][2:] for i in range(env.num_blocks)])
         assert np.all(ys == FLOOR_REST_Y) and np.all(vel == 0.0)
         assert s[o2d.HELD_IDX] == -1
-        assert 0.1 <= s[0] <= 0.9 and 0.6 <= s[1] <= 0.9
-        # target fully off the region
-        assert xs[0] + BLOCK_SIZE / 2 <= REGION_LO + 1e-12 or xs[0] - BLOCK_SIZE / 2 >= REGION_HI - 1e-12
+        assert 0.0 <= s[0] <= 1.0 and 0.6 <= s[1] <= 0.9
+        assert np.all((xs >= WORLD_MIN) & (xs <= WORLD_MAX))
+        # target and distractors fully off the region, centre in [0, 0.3] or [0.7, 1]
+        for x in [xs[0], *xs[1 + num_obstacles :]]:
+            assert x + BLOCK_SIZE / 2 <= REGION_LO + 1e-12 or x - BLOCK_SIZE / 2 >= REGION_HI - 1e-12
+            assert any(lo <= x <= hi for lo, hi in OFF_REGION)
         sides.add(bool(xs[0] < 0.5))
-        # obstacles overlap the region by at least 0.05
-        for x in xs[1:]:
+        distractor_sides |= {bool(x < 0.5) for x in xs[1 + num_obstacles :]}
+        # obstacles: centre in [0.35, 0.65], overlapping the region by at least 0.05
+        for x in xs[1 : 1 + num_obstacles]:
+            assert 0.35 <= x <= 0.65
             overlap = min(x + BLOCK_SIZE / 2, REGION_HI) - max(x - BLOCK_SIZE / 2, REGION_LO)
             assert overlap >= 0.05 - 1e-12
         # pairwise gaps and no overlap with the gripper
         for i in range(len(xs)):
             for j in range(i + 1, len(xs)):
-                assert abs(xs[i] - xs[j]) >= BLOCK_SIZE + 0.01 - 1e-12
+                assert abs(xs[i] - xs[j]) >= REACH - 1e-12
         assert s[1] - GRIPPER_SIZE / 2 > 2 * FLOOR_REST_Y
-        # one more block fits off the region
-        assert o2d._has_free_slot(list(xs))
+        # enough free floor slots off the region for all obstacles (w.r.t. the blocks that stay put)
+        staying = [xs[0], *xs[1 + num_obstacles :]]
+        assert _max_free_slots(list(staying), need) >= need
+        slots = o2d._free_slots(staying)
+        assert len(slots) >= need
+        for k, c in enumerate(slots):
+            assert any(lo - 1e-12 <= c <= hi + 1e-12 for lo, hi in OFF_REGION)
+            assert all(abs(c - p) >= REACH - 1e-12 for p in [*staying, *slots[:k]])
         assert not env.evaluate()["success"][0]
+        target_xs.append(xs[0])
+        gripper_xs.append(s[0])
     assert sides == {True, False}
+    if num_distractors:
+        assert distractor_sides == {True, False}
+    # the widened ranges are used: targets and the gripper come near both walls
+    if num_distractors == 0:
+        assert min(target_xs) < 0.05 and max(target_xs) > 0.95
+    assert min(gripper_xs) < 0.1 and max(gripper_xs) > 0.9
+
+
+def test_all_combinations_checked_for_feasibility():
+    """Every (num_obstacles, num_distractors) in the valid ranges is either sampled or rejected clearly.
+
+    The floor off the region holds 4 blocks (two 0.5-wide strips, two blocks each). 2 obstacles with 2
+    distractors would need 5 (target, 2 distractors, 2 free slots) and are rejected.
+    """
+    assert o2d._off_region_capacity() == 4
+    for num_obstacles in o2d.VALID_NUM_OBSTACLES:
+        for num_distractors in o2d.VALID_NUM_DISTRACTORS:
+            if (num_obstacles, num_distractors) in FEASIBLE:
+                o2d._check_layout_feasible(num_obstacles, num_distractors)
+            else:
+                with pytest.raises(ValueError, match="infeasible"):
+                    o2d._check_layout_feasible(num_obstacles, num_distractors)
+
+
+def test_infeasible_combination_raises():
+    with pytest.raises(ValueError) as exc:
+        Obstacle2DEnv(num_obstacles=2, num_distractors=2)
+    msg = str(exc.value)
+    assert "num_obstacles=2, num_distractors=2 is infeasible" in msg
+    assert "holds at most 4 blocks" in msg and "need 5" in msg
+    assert "valid range for num_obstacles=2: 0 <= num_distractors <= 1" in msg
+
+
+def test_sampling_is_bounded_and_fails_clearly(monkeypatch):
+    monkeypatch.setattr(o2d, "MAX_LAYOUT_TRIES", 3)
+    monkeypatch.setattr(o2d, "_sample_block_xs", lambda *args: None)
+    with pytest.raises(RuntimeError, match="could not sample a layout .* in 3 tries"):
+        o2d.sample_initial_state(np.random.default_rng(0), 1, 2)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "fragment", "valid"),
+    [
+        ({"num_distractors": 3}, "num_distractors=3", "[0, 1, 2]"),
+        ({"num_distractors": -1}, "num_distractors=-1", "[0, 1, 2]"),
+        ({"num_obstacles": 0}, "num_obstacles=0", "[1, 2]"),
+        ({"num_obstacles": 3}, "num_obstacles=3", "[1, 2]"),
+    ],
+)
+def test_out_of_range_block_counts_raise(kwargs, fragment, valid):
+    with pytest.raises(ValueError) as exc:
+        Obstacle2DEnv(**kwargs)
+    msg = str(exc.value)
+    assert fragment in msg and valid in msg
 
 
 def test_reset_does_not_use_global_rng():
@@ -542,7 +750,6 @@ def test_reset_without_seed_continues_generator():
         ({"num_obstacles": 3}, "num_obstacles=3"),
         ({"num_obstacles": 0}, "num_obstacles=0"),
         ({"num_distractors": 5}, "num_distractors=5"),
-        ({"num_distractors": 1}, "num_distractors=1"),
         ({"block_mass": -1.0}, "block_mass=-1.0"),
         ({"block_mass": 0.0}, "block_mass=0.0"),
         ({"friction": float("nan")}, "friction=nan"),
@@ -603,3 +810,45 @@ def test_render_rgb_array():
     all_imgs = env.render_all()
     assert all_imgs.shape == (2, 256, 256, 3)
     np.testing.assert_array_equal(all_imgs[0], img)
+
+
+def test_render_shows_whole_physical_world():
+    """Blocks touching the walls and the gripper at the ceiling are fully drawn, walls around them."""
+    from slap_bench.tasks.obstacle2d.render import (
+        DISTRACTOR_COLOR,
+        GRIPPER_COLOR,
+        MARGIN,
+        OBSTACLE_COLOR,
+        TARGET_COLOR,
+        WALL_COLOR,
+        _Canvas,
+        render_state,
+    )
+
+    env = fresh_env(num_obstacles=1, num_distractors=1)
+    state = make_state(env, (1.0, 1.0), [(0.0, FLOOR_REST_Y), (0.5, FLOOR_REST_Y), (1.0, FLOOR_REST_Y)])[0]
+    size = 240
+    img = render_state(state, 1, 1, size)
+    canvas = _Canvas(size)
+
+    def color_at(x: float, y: float) -> tuple[int, ...]:
+        px, py = canvas.to_px(x, y)
+        return tuple(img[int(py), int(px)])
+
+    h = BLOCK_SIZE / 2 - 0.02  # just inside each box
+    for (cx, cy), color in [
+        ((0.0, FLOOR_REST_Y), TARGET_COLOR),
+        ((0.5, FLOOR_REST_Y), OBSTACLE_COLOR),
+        ((1.0, FLOOR_REST_Y), DISTRACTOR_COLOR),
+        ((1.0, 1.0), GRIPPER_COLOR),
+    ]:
+        for dx in (-h, 0.0, h):
+            for dy in (-h, 0.0, h):
+                assert color_at(cx + dx, cy + dy) == color, (cx + dx, cy + dy)
+    for x, y in [
+        (WALL_INNER_MIN - MARGIN / 2, 0.5),
+        (WALL_INNER_MAX + MARGIN / 2, 0.5),
+        (0.2, FLOOR_Y - MARGIN / 2),
+        (0.2, CEILING_Y + MARGIN / 2),
+    ]:
+        assert color_at(x, y) == WALL_COLOR, (x, y)

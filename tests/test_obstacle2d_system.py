@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from slap_bench.tasks.obstacle2d.env import BLOCK_SIZE, GRIPPER_SIZE, state_dim
-from slap_bench.tasks.obstacle2d.system import ROBOT, TABLE, TARGET_REGION, Obstacle2DSystem, free_floor_spot
 
 from slap_bench.abstractions.skills import SkillController
 from slap_bench.abstractions.structs import GroundAtom, Object
 from slap_bench.planning.planner import AbstractPlanner, PlannerConfig
 from slap_bench.planning.simulation import run_controller
+from slap_bench.tasks.obstacle2d.env import BLOCK_SIZE, GRIPPER_SIZE, WORLD_MAX, WORLD_MIN, state_dim
+from slap_bench.tasks.obstacle2d.system import ROBOT, TABLE, TARGET_REGION, Obstacle2DSystem, free_floor_spot
 
 TB, O0, O1 = Object("target_block", "block"), Object("obstacle0", "block"), Object("obstacle1", "block")
 STATIC = {
@@ -198,31 +198,35 @@ def spot(system, gripper_x: float, held_x: float, other_x: float) -> float | Non
 
 
 def test_free_floor_spot_known_answers(o2d_system):
-    assert spot(o2d_system, 0.5, 0.5, 0.85) == pytest.approx(0.29)  # left of the region, nearest edge
+    assert spot(o2d_system, 0.5, 0.5, 0.85) == pytest.approx(0.3)  # left of the region, touching its edge
     assert spot(o2d_system, 0.15, 0.15, 0.85) == pytest.approx(0.15)  # right below the gripper
-    assert spot(o2d_system, 0.5, 0.5, 0.2) == pytest.approx(0.71)  # left side taken by the other block
-    assert spot(o2d_system, 0.95, 0.95, 0.2) == pytest.approx(0.9)  # clipped to the floor
-    assert spot(o2d_system, 0.49, 0.49, 0.5) == pytest.approx(0.29)  # a block on the region: nearest side
+    assert spot(o2d_system, 0.5, 0.5, 0.2) == pytest.approx(0.7)  # left side taken by the other block
+    assert spot(o2d_system, 0.5, 0.5, 0.19) == pytest.approx(0.7)
+    assert spot(o2d_system, 0.2, 0.2, 0.3) == pytest.approx(0.09)  # squeezed between the wall and a block
+    assert spot(o2d_system, WORLD_MAX + 0.05, 0.5, 0.2) == pytest.approx(WORLD_MAX)  # clipped to the world
+    assert spot(o2d_system, 0.49, 0.49, 0.5) == pytest.approx(0.29)  # a block on the region: keep the gap
     assert spot(o2d_system, 0.52, 0.52, 0.5) == pytest.approx(0.71)
-    assert spot(o2d_system, 0.5, 0.5, 0.19) == pytest.approx(0.71)
 
 
 def test_free_floor_spot_avoids_region_and_blocks(o2d_system2):
     rng = np.random.default_rng(0)
-    grid = np.linspace(0.1, 0.9, 8001)
-    for _ in range(200):
-        gx, ox, o1x = rng.uniform(0.1, 0.9, size=3)
+    grid = np.linspace(WORLD_MIN, WORLD_MAX, 10001)
+    nones = 0
+    for _ in range(300):
+        gx, ox, o1x = rng.uniform(WORLD_MIN, WORLD_MAX, size=3)
         state = o2d_system2.state_from_array(
             vec(gripper=(gx, 0.6), blocks=((ox, 0.1), (gx, 0.4), (o1x, 0.1)), held=1, grip=1.0)[None]
         )
         x = free_floor_spot(state, O0)
-        ok = (np.abs(grid - 0.5) >= 0.21) & (np.abs(grid - ox) >= 0.21) & (np.abs(grid - o1x) >= 0.21)
+        ok = (np.abs(grid - 0.5) >= 0.2) & (np.abs(grid - ox) >= 0.21) & (np.abs(grid - o1x) >= 0.21)
         if x is None:
             assert not ok.any()
+            nones += 1
             continue
-        assert 0.1 <= x <= 0.9
-        assert abs(x - 0.5) >= 0.21 - 1e-9 and abs(x - ox) >= 0.21 - 1e-9 and abs(x - o1x) >= 0.21 - 1e-9
+        assert WORLD_MIN <= x <= WORLD_MAX
+        assert abs(x - 0.5) >= 0.2 - 1e-9 and abs(x - ox) >= 0.21 - 1e-9 and abs(x - o1x) >= 0.21 - 1e-9
         assert abs(x - gx) <= np.abs(grid[ok] - gx).min() + 1e-3  # nearest to the gripper
+    assert nones < 300
 
 
 # ---- Pure Planning end to end -------------------------------------------------------------------------------
@@ -263,27 +267,35 @@ def test_two_obstacle_graph_has_goal_nodes(o2d_system2):
     assert graph.goal_nodes and all(o2d_system2.goal() <= graph.nodes[g] for g in graph.goal_nodes)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="num_obstacles=2 has no feasible plan: the floor off the region holds one block per side "
-    "(Place keeps 0.21 between centres, free centres are [0.1, 0.29] and [0.71, 0.9]); the target block "
-    "occupies one side, the first obstacle the other, so Place(second obstacle) finds no free spot",
-)
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", range(4))
 def test_pure_planning_solves_two_obstacles(o2d_system2, seed):
     env = o2d_system2.make_env(1)
     episode = AbstractPlanner(o2d_system2, PlannerConfig(t_eval=50)).solve(env, seed)
     assert episode.success, episode.failure
+    assert episode.plan_length == episode.executed_steps == sum(s.steps for s in episode.segments)
+    assert all(seg.reached and seg.steps == seg.planned_steps for seg in episode.segments)
+    names = [s.label.split("(")[0] for s in episode.segments]
+    assert names[0] == "PickFromSharedTarget" and names[-2:] == ["Pick", "PlaceInTarget"]
+    assert goal_holds(o2d_system2, env) and bool(env.evaluate()["success"][0])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="On(target_block, target_region) uses |x - 0.5| <= 0.01 and |y - 0.1| < 0.005 without the "
-    "env's 1e-9 slack (and strict < for y), so boundary states the env counts as success miss the goal atoms",
-)
 @pytest.mark.parametrize("x, y", [(0.51, 0.1), (0.49, 0.1), (0.5, 0.095), (0.5, 0.1050000005)])
 def test_goal_atoms_agree_with_env_success_at_tolerance_boundary(o2d_system, x, y):
     env = o2d_system.make_env(1)
     o2d_system.reset(env, 0)
     env.set_state(vec(gripper=(0.85, 0.8), blocks=((x, y), (0.15, 0.1)))[None])
     assert bool(env.evaluate()["success"][0]) == goal_holds(o2d_system, env)
+
+
+def test_sampled_distractor_tasks_leave_a_place_spot_for_the_obstacle():
+    system = Obstacle2DSystem(num_distractors=1)
+    env = system.make_env(1)
+    missing = []
+    for seed in range(30):
+        system.reset(env, seed)
+        state = system.get_state(env)[0]
+        state[2] = 1.0  # lift obstacle0 into the gripper
+        state[8:12] = (state[0], state[1] - GRIPPER_SIZE / 2 - BLOCK_SIZE / 2, 0.0, 0.0)
+        if free_floor_spot(system.state_from_array(state[None]), O0) is None:
+            missing.append(seed)
+    assert missing == []

@@ -181,6 +181,34 @@ def test_shortest_plan_reexpansion_finds_costlier_arrival_with_cheaper_continuat
     assert greedy.expansions == 3
 
 
+def test_shortest_plan_expansion_limit_counts_per_node():
+    # Three arrivals at node 3 (costs 1, 2, 3 via a, b+c, d+e), only the third continues cheaply.
+    g = make_graph(5, [(0, 3, "a"), (0, 1, "b"), (1, 3, "c"), (0, 2, "d"), (2, 3, "e"), (3, 4, "f")], {4})
+    cost = {"a": 1, "b": 1, "c": 1, "d": 1, "e": 2}
+
+    def simulate(edge, state, path):
+        if edge.label == "f":
+            return EdgeOutcome(1 if state == "e" else 50, "goal")
+        return EdgeOutcome(cost[edge.label], edge.label)
+
+    results = {k: shortest_plan(g, 0, "", simulate, max_expansions_per_node=k) for k in (1, 2, 3, None)}
+    assert {k: p.cost for k, p in results.items()} == {1: 51, 2: 51, 3: 4, None: 4}
+    assert [e.label for e in results[3].edges] == ["d", "e", "f"]
+
+
+def test_shortest_plan_keeps_the_cheaper_goal_path():
+    # The goal is first reached at cost 3; a later label reaches it again at cost 6, which must not win.
+    g = make_graph(3, [(0, 1, "a"), (0, 2, "b"), (1, 2, "c")], {2})
+    plan = shortest_plan(g, 0, (), fixed_costs({"a": 1, "b": 3, "c": 5}))
+    assert plan is not None and plan.cost == 3 and plan.nodes == [0, 2]
+
+
+def test_forward_edges_skip_self_loops_and_back_edges():
+    g = make_graph(3, [(0, 1, "a"), (1, 1, "loop"), (1, 0, "back"), (1, 2, "b")], {2})
+    assert [e.label for e in g.forward_edges(1)] == ["b"]
+    assert g.has_option_edge(1, 1) and g.shortcut_pairs() == [(0, 2)]
+
+
 def test_shortest_plan_stops_once_labels_cannot_beat_best_goal():
     # Best goal path 0->1->4 costs 2; node 2 is reached at cost 5 and must never be expanded.
     g = make_graph(5, [(0, 1, "a"), (1, 4, "b"), (0, 2, "c"), (2, 3, "d"), (3, 4, "e")], {4})

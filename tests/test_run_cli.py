@@ -144,3 +144,24 @@ def test_output_made_with_other_settings_is_refused(smoke_run: Path, tmp_path: P
     proc = _run_cli("--method", "slap", *SMOKE, "--out", str(tmp_path), "--task-seeds", "10000")
     assert proc.returncode == 2
     assert "other settings" in proc.stderr
+
+
+def test_video_is_recorded_with_one_frame_per_step(tmp_path: Path) -> None:
+    import imageio.v2 as imageio
+
+    assert main(["--method", "pure_planning", *SMOKE, "--out", str(tmp_path), "--task-seeds", "10003",
+                 "--video", "1"]) == 0
+    res = _results(tmp_path, "pure_planning")
+    video = tmp_path / "obstacle2d" / "pure_planning" / "smoke" / "seed0" / "videos" / "pure_planning_task10003.mp4"
+    frames = list(imageio.get_reader(video))
+    assert len(frames) == res["runs"][0]["episodes"][0]["executed_steps"] + 1  # the start frame plus every step
+    assert frames[0].shape == (256, 256, 3)
+
+
+def test_throughput_reports_positive_rates(capsys: pytest.CaptureFixture[str]) -> None:
+    from slap_bench.harness.throughput import main as throughput
+
+    assert throughput(["--env", "obstacle2d", "--num-envs", "1", "4", "--steps", "200", "--json"]) == 0
+    rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [(r["num_envs"], r["predicates"]) for r in rows] == [(1, False), (1, True), (4, False), (4, True)]
+    assert all(r["steps_per_s"] > 100 for r in rows)

@@ -8,10 +8,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
-from slap_bench.tasks.obstacle2d.env import GRIP_IDX, HELD_IDX, MAX_DELTA
 
 from slap_bench.abstractions.skills import SkillController
-from slap_bench.abstractions.structs import Object
+from slap_bench.abstractions.structs import GroundAtom, Object
 from slap_bench.planning.planner import AbstractPlanner, PlannerConfig
 from slap_bench.planning.simulation import run_controller
 from slap_bench.shortcuts.candidates import ShortcutCandidate, collect_candidates, shortcut_id
@@ -24,6 +23,7 @@ from slap_bench.shortcuts.mdp import (
     state_seed,
 )
 from slap_bench.shortcuts.pruning import PruningConfig, prune, rollout_hits, total_rollouts
+from slap_bench.tasks.obstacle2d.env import GRIP_IDX, HELD_IDX, MAX_DELTA
 
 ROBOT = Object("robot", "robot")
 TARGET_BLOCK = Object("target_block", "block")
@@ -86,6 +86,18 @@ def test_candidates_are_non_adjacent_forward_node_pairs(collected):
             s, t = g.node_ids[c.source], g.node_ids[c.target]
             assert s < t
             assert not g.has_option_edge(s, t)
+
+
+def test_candidates_deduplicate_start_states_over_tasks(o2d_system, collected):
+    once = collect_candidates(o2d_system, [0], t_eval=50)
+    twice = collect_candidates(o2d_system, [0, 0], t_eval=50)
+    assert [c.id for c in twice.candidates] == [c.id for c in once.candidates]
+    for a, b in zip(once.candidates, twice.candidates, strict=True):
+        assert np.array_equal(a.start_states, b.start_states)  # the repeated task adds no state
+        assert b.task_seeds == [0, 0] and a.option_cost == b.option_cost
+    by_id = {c.id: c for c in collected.candidates}
+    for c in once.candidates:  # a second task adds its own states
+        assert len(by_id[c.id].start_states) > len(c.start_states)
 
 
 def test_candidate_start_states_are_distinct_and_perceived_as_source(o2d_system, collected):
@@ -166,6 +178,21 @@ def test_rollout_hits_known_outcomes(o2d_system, n_rollout, batch_size, expected
     assert total_rollouts([same, never], n_rollout) == expected
     kept = prune([same, never], hits, cfg.k_rollout)
     assert kept == [same] and same.rollout_hits == expected and never.rollout_hits == 0
+
+
+def test_rollout_hit_counts_a_target_seen_only_mid_rollout(o2d_system):
+    # The target block hangs in the air far from the gripper: after one step it is still falling (the
+    # start's abstract state), from the second step on it rests on the table. A target equal to the
+    # falling state is therefore matched at step 1 only, and must still count as a hit.
+    start = np.array([0.85, 0.8, -1.0, 0.0, 0.15, 0.9, 0.0, 0.0, 0.5, 0.1, 0.0, 0.0])
+    falling = abstract_of(o2d_system, start)
+    landed = falling | {GroundAtom("On", (TARGET_BLOCK, TABLE))}
+    assert GroundAtom("On", (TARGET_BLOCK, TABLE)) not in falling
+    cands = [ShortcutCandidate(shortcut_id(falling, t), falling, t, start[None]) for t in (falling, landed)]
+    cfg = PruningConfig(n_rollout=5, t_rollout=4, k_rollout=1)
+    hits, steps = rollout_hits(o2d_system, cands, cfg, seed=0)
+    assert hits == {cands[0].id: 5, cands[1].id: 5}
+    assert steps == 5 * 4
 
 
 # ---- the shortcut MDP ----------------------------------------------------------------------------------

@@ -96,7 +96,10 @@ class PlanningDomain:
     @classmethod
     def from_pddl(cls, text: str) -> PlanningDomain:
         """Parse a STRIPS + typing domain (positive preconditions, add/delete effects)."""
-        domain = DomainParser()(text)
+        try:
+            domain = DomainParser()(text)
+        except Exception as exc:  # lark's syntax errors: report them as bad input
+            raise ValueError(f"invalid PDDL domain: {exc}") from exc
         types = tuple(sorted(str(t) for t in domain.types))
         predicate_types = {}
         for pred in domain.predicates:
@@ -140,20 +143,12 @@ class PlanningDomain:
             )
 
     def ground_all(self, objects: Sequence[Object]) -> tuple[GroundOperator, ...]:
-        return _GroundingCache.get(self, tuple(objects))
-
-
-class _GroundingCache:
-    """Ground operators depend only on (domain, objects): compute them once per pair."""
-
-    _cache: dict[tuple[int, tuple[Object, ...]], tuple[GroundOperator, ...]] = {}
-
-    @classmethod
-    def get(cls, domain: PlanningDomain, objects: tuple[Object, ...]) -> tuple[GroundOperator, ...]:
-        key = (id(domain), objects)
-        if key not in cls._cache:
-            cls._cache[key] = tuple(g for op in domain.operators for g in op.all_groundings(objects))
-        return cls._cache[key]
+        """Every grounding of every operator over ``objects``, computed once per object tuple."""
+        cache: dict[tuple[Object, ...], tuple[GroundOperator, ...]] = self.__dict__.setdefault("_groundings", {})
+        key = tuple(objects)
+        if key not in cache:
+            cache[key] = tuple(g for op in self.operators for g in op.all_groundings(key))
+        return cache[key]
 
 
 def _single_type(tags: Iterable[object], where: str) -> str:

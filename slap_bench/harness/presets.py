@@ -37,7 +37,7 @@ def _obstacle2d() -> dict[str, Preset]:
         ),
         "default": Preset(
             "default",
-            "Main job: 5 training tasks, paper pruning (N=1000, T=100, K=1), value-ordered PPO (up to 100k "
+            "Main job: 40 training tasks (more shortcut start states than the paper's 10), paper pruning (N=1000, T=100, K=1), value-ordered PPO (up to 100k "
             "steps per shortcut, 500k in all, early stopping), minibatch 64 (faster than the paper's 16 on CPU)",
             SlapConfig(
                 planner=planner,
@@ -48,7 +48,7 @@ def _obstacle2d() -> dict[str, Preset]:
                 rl_step_budget=500_000,
                 train_useless=False,
             ),
-            num_train_tasks=5,
+            num_train_tasks=40,
         ),
         "paper": Preset(
             "paper",

@@ -205,10 +205,12 @@ def shortcut_provider(
     keep_grip: bool = False,
     grip_index: int = -1,
     stochastic: bool = True,
+    attempts: int = 1,
 ) -> Callable[[PlanningGraph], list[Edge]]:
     """Edges for every forward non-adjacent node pair that a learned shortcut matches: exactly, or (with
-    ``substitution``) under an object substitution. At most one shortcut edge per pair: an exact match
-    wins, then the match whose effects cover most of the pair's."""
+    ``substitution``) under an object substitution. One shortcut per pair: an exact match wins, then the
+    match whose effects cover most of the pair's. A stochastic policy gets ``attempts`` parallel edges,
+    each with its own seeded draws; the planner simulates all and keeps the cheapest that succeeds."""
 
     def provide(graph: PlanningGraph) -> list[Edge]:
         edges = []
@@ -231,12 +233,15 @@ def shortcut_provider(
                 continue
             _, sc, sigma = best
             objects = [sigma.get(o, o) for o in sc.policy_objects]
-            label = f"shortcut[{sc.id}]"
+            for attempt in range(attempts if stochastic else 1):
+                label = f"shortcut[{sc.id}]" + (f"#{attempt}" if attempt else "")
 
-            def make(sc: LearnedShortcut = sc, objects: list[Object] = objects, label: str = label):
-                return PolicyController(system, sc.policy, objects, label, keep_grip, grip_index, stochastic)
+                def make(sc: LearnedShortcut = sc, objects: list[Object] = objects, label: str = label,
+                         attempt: int = attempt) -> PolicyController:
+                    return PolicyController(system, sc.policy, objects, label, keep_grip, grip_index, stochastic,
+                                            attempt)
 
-            edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id))
+                edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id))
         return edges
 
     return provide

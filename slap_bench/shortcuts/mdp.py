@@ -120,9 +120,9 @@ def state_seed(obs: np.ndarray) -> int:
 class PolicyController:
     """Runs a learned shortcut policy in an env whose objects are mapped by a substitution.
 
-    ``stochastic`` samples from the policy (seeded from the start state, so repeatable) rather than
-    taking its mean: a deterministic policy that runs into a blocked move in a simulator that reverts
-    such moves would repeat it forever.
+    ``stochastic`` samples from the policy (seeded from the start state and ``attempt``, so repeatable)
+    rather than taking its mean: a deterministic policy that runs into a blocked move in a simulator
+    that reverts such moves would repeat it forever.
     """
 
     def __init__(
@@ -134,8 +134,10 @@ class PolicyController:
         keep_grip: bool = False,
         grip_index: int = -1,
         stochastic: bool = True,
+        attempt: int = 0,
     ) -> None:
         self.system = system
+        self.attempt = attempt
         self.policy = policy
         self.objects = list(objects)
         self.label = label
@@ -148,7 +150,7 @@ class PolicyController:
     def reset(self, state: ObjectCentricState) -> None:
         self._grip = grip_command(self.system, state)
         obs = observe(state, self.objects)
-        self._rng = np.random.default_rng(state_seed(obs)) if self.stochastic else None
+        self._rng = np.random.default_rng([state_seed(obs), self.attempt]) if self.stochastic else None
 
     def act(self, state: ObjectCentricState) -> np.ndarray:
         normalized = policy_action(self.policy, observe(state, self.objects), self._rng)

@@ -166,7 +166,7 @@ def train_shortcut(job: TrainingJob) -> TrainingResult:
     for i in range(min(len(job.start_states), 64)):
         evaluator._next_start = i
         obs, _ = evaluator.reset()
-        rng = np.random.default_rng(state_seed(obs)) if job.stochastic else None
+        rng = np.random.default_rng([state_seed(obs), 0]) if job.stochastic else None
         reached = False
         for t in range(job.horizon):
             action = policy_action(model.policy, obs, rng)

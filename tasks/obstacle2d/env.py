@@ -6,9 +6,15 @@ region and have to be moved away first.
 
 World and units
 ---------------
-Everything is axis-aligned and nothing rotates. The world is the square ``[0, 1] x [0, 1]`` (x to the
-right, y up), closed by thick static boxes: the floor (``y <= 0``), the ceiling (``y >= 1``) and the walls
-(``x <= 0`` and ``x >= 1``). All positions are box centres in world units. One env step lasts
+Everything is axis-aligned and nothing rotates (x to the right, y up). All positions are box centres in
+world units, and the world bounds apply to those centres, as in the SLAP authors' reference: every box
+centre (gripper and blocks) lies in ``[WORLD_MIN, WORLD_MAX]^2 = [0, 1]^2``. Blocks and the gripper are
+0.2 wide, so their bodies occupy ``[-0.1, 1.1]`` horizontally. The physical world is closed by thick static
+boxes whose inner faces are the floor at ``y = FLOOR_Y = 0`` (a block resting on it has centre
+``y = FLOOR_REST_Y = 0.1``), the walls at ``x = WALL_INNER_MIN = -0.1`` and ``x = WALL_INNER_MAX = 1.1``
+and the ceiling at ``y = CEILING_Y = 1.1``. The commanded gripper centre is clipped to ``x in [0, 1]`` and
+``y in [0.1, 1.0]`` (``[0.3, 1.0]`` while holding, so that the held block hanging below it stays above the
+floor); a block centre pushed against a wall is at ``x = 0`` or ``x = 1``. One env step lasts
 ``STEP_DURATION`` simulated seconds (``NUM_SUBSTEPS`` physics substeps); velocities are in world units per
 simulated second.
 
@@ -78,6 +84,10 @@ __all__ = [
     "MIN_GAP",
     "WORLD_MIN",
     "WORLD_MAX",
+    "FLOOR_Y",
+    "CEILING_Y",
+    "WALL_INNER_MIN",
+    "WALL_INNER_MAX",
     "GRIPPER_X_IDX",
     "GRIPPER_Y_IDX",
     "HELD_IDX",
@@ -99,13 +109,18 @@ ENV_ID = "SlapObstacle2D-v1"
 # ---------------------------------------------------------------------------------------------------------
 # Geometry (world units)
 # ---------------------------------------------------------------------------------------------------------
-WORLD_MIN = 0.0
+WORLD_MIN = 0.0  # range of box centres (gripper and blocks), in x and y
 WORLD_MAX = 1.0
 BLOCK_SIZE = 0.2
 GRIPPER_SIZE = 0.2
 TARGET_REGION_CENTER_X = 0.5
 TARGET_REGION_WIDTH = 0.2
 FLOOR_REST_Y = BLOCK_SIZE / 2.0  # centre y of a block resting on the floor
+# Inner faces of the static walls: a box centre pushed against a wall is at WORLD_MIN / WORLD_MAX.
+FLOOR_Y = WORLD_MIN  # floor top
+WALL_INNER_MIN = WORLD_MIN - BLOCK_SIZE / 2.0  # left wall's right face (-0.1)
+WALL_INNER_MAX = WORLD_MAX + BLOCK_SIZE / 2.0  # right wall's left face (1.1)
+CEILING_Y = WORLD_MAX + GRIPPER_SIZE / 2.0  # ceiling's bottom face (1.1): gripper centre y <= WORLD_MAX
 WALL_THICKNESS = 0.5
 
 # ---------------------------------------------------------------------------------------------------------
@@ -143,12 +158,16 @@ STATIC_FRICTION = 1.0  # walls / floor; Chipmunk multiplies the two shapes' fric
 # ---------------------------------------------------------------------------------------------------------
 # Task distribution
 # ---------------------------------------------------------------------------------------------------------
-TARGET_X_RANGES = ((0.1, 0.3), (0.7, 0.9))  # target block fully off the region, either side
+# Centre-x ranges of a floor block fully off the region (left, right); the target block and the
+# distractors are sampled from them, and free slots are counted in them.
+OFF_REGION_X_RANGES = ((0.0, 0.3), (0.7, 1.0))
+TARGET_X_RANGES = OFF_REGION_X_RANGES  # target block fully off the region, either side
+DISTRACTOR_X_RANGES = OFF_REGION_X_RANGES
 OBSTACLE_X_RANGE = (0.35, 0.65)  # overlaps the region by >= 0.05
-GRIPPER_INIT_X_RANGE = (0.1, 0.9)
+GRIPPER_INIT_X_RANGE = (WORLD_MIN, WORLD_MAX)
 GRIPPER_INIT_Y_RANGE = (0.6, 0.9)
-MAX_LAYOUT_TRIES = 1000
-MAX_PLACEMENT_TRIES = 100
+MAX_LAYOUT_TRIES = 10_000  # rejection-sampling attempts per layout (deterministic given the rng)
+MAX_PLACEMENT_TRIES = 100  # attempts per block within one layout attempt
 VALID_NUM_OBSTACLES = (1, 2)
 VALID_NUM_DISTRACTORS = (0, 1, 2)
 
@@ -206,12 +225,12 @@ def _box_penetration(x0: float, y0: float, x1: float, y1: float, size: float) ->
 
 
 def _wall_penetration(x: float, y: float, half: float) -> float:
-    """Depth by which a box of half side ``half`` centred at ``(x, y)`` sticks out of the world."""
+    """Depth by which a box of half side ``half`` centred at ``(x, y)`` sticks into a wall, floor or ceiling."""
     return max(
-        WORLD_MIN - (x - half),
-        (x + half) - WORLD_MAX,
-        WORLD_MIN - (y - half),
-        (y + half) - WORLD_MAX,
+        WALL_INNER_MIN - (x - half),
+        (x + half) - WALL_INNER_MAX,
+        FLOOR_Y - (y - half),
+        (y + half) - CEILING_Y,
         0.0,
     )
 
@@ -250,23 +269,29 @@ def _max_penetration(gx: float, gy: float, xs: list[float], ys: list[float], hel
 # Physics: one env step as a pure function of the state
 # ---------------------------------------------------------------------------------------------------------
 def _clip_target(gx: float, gy: float, dx: float, dy: float, holding: bool) -> tuple[float, float]:
-    """Commanded gripper target, clipped so the gripper (and a held block below it) stay in the world."""
+    """Commanded gripper target: centre clipped to ``[WORLD_MIN, WORLD_MAX]`` in x and to
+    ``[FLOOR_Y + GRIPPER_SIZE / 2 (+ BLOCK_SIZE if holding), WORLD_MAX]`` in y, so that neither the gripper
+    nor a held block below it ever reaches into the floor, a wall or the ceiling."""
     dx = min(max(dx, -MAX_DELTA), MAX_DELTA)
     dy = min(max(dy, -MAX_DELTA), MAX_DELTA)
-    x_lo, x_hi = WORLD_MIN + _HALF_GRIPPER, WORLD_MAX - _HALF_GRIPPER
-    y_lo = WORLD_MIN + _HALF_GRIPPER + (BLOCK_SIZE if holding else 0.0)
-    y_hi = WORLD_MAX - _HALF_GRIPPER
+    x_lo, x_hi = WORLD_MIN, WORLD_MAX
+    y_lo = FLOOR_Y + _HALF_GRIPPER + (BLOCK_SIZE if holding else 0.0)
+    y_hi = WORLD_MAX
     tx = min(max(gx + dx, x_lo), x_hi)
     ty = min(max(gy + dy, y_lo), y_hi)
     return tx, ty
 
 
 # Static boxes (left, bottom, right, top): floor, ceiling, left wall, right wall.
+_OUT_L = WALL_INNER_MIN - WALL_THICKNESS
+_OUT_R = WALL_INNER_MAX + WALL_THICKNESS
+_OUT_B = FLOOR_Y - WALL_THICKNESS
+_OUT_T = CEILING_Y + WALL_THICKNESS
 _WALL_BBS = (
-    (WORLD_MIN - WALL_THICKNESS, WORLD_MIN - WALL_THICKNESS, WORLD_MAX + WALL_THICKNESS, WORLD_MIN),
-    (WORLD_MIN - WALL_THICKNESS, WORLD_MAX, WORLD_MAX + WALL_THICKNESS, WORLD_MAX + WALL_THICKNESS),
-    (WORLD_MIN - WALL_THICKNESS, WORLD_MIN - WALL_THICKNESS, WORLD_MIN, WORLD_MAX + WALL_THICKNESS),
-    (WORLD_MAX, WORLD_MIN - WALL_THICKNESS, WORLD_MAX + WALL_THICKNESS, WORLD_MAX + WALL_THICKNESS),
+    (_OUT_L, _OUT_B, _OUT_R, FLOOR_Y),
+    (_OUT_L, CEILING_Y, _OUT_R, _OUT_T),
+    (_OUT_L, _OUT_B, WALL_INNER_MIN, _OUT_T),
+    (WALL_INNER_MAX, _OUT_B, _OUT_R, _OUT_T),
 )
 _ALL_BITS = 0xFFFFFFFF
 
@@ -630,8 +655,8 @@ def simulate_step(
 ) -> tuple[np.ndarray, bool]:
     """Advance one env's state by one env step. Pure function: same inputs give bit-identical outputs.
 
-    1. Clip ``(dx, dy)`` and the commanded gripper position (the gripper and a held block stay inside
-       the world).
+    1. Clip ``(dx, dy)`` and the commanded gripper centre (``_clip_target``: the gripper and a held block
+       stay inside the walls and above the floor).
     2. Build a fresh space from ``state`` and run ``NUM_SUBSTEPS`` substeps with the gripper moving at
        constant velocity; snap the gripper and held block to their exact commanded poses.
     3. Overlap check: if any two boxes (or a box and the world boundary) now interpenetrate by more than
@@ -708,26 +733,35 @@ def _gap_ok(x: float, placed: list[float]) -> bool:
     return all(abs(x - p) >= BLOCK_SIZE + MIN_GAP for p in placed)
 
 
-def _off_region_centre_ranges() -> tuple[tuple[float, float], tuple[float, float]]:
-    """Centre-x ranges where a floor block does not overlap the target region (left, right)."""
-    region_lo = TARGET_REGION_CENTER_X - TARGET_REGION_WIDTH / 2.0
-    region_hi = TARGET_REGION_CENTER_X + TARGET_REGION_WIDTH / 2.0
-    return (
-        (WORLD_MIN + _HALF_BLOCK, region_lo - _HALF_BLOCK),
-        (region_hi + _HALF_BLOCK, WORLD_MAX - _HALF_BLOCK),
-    )
+def _free_slots(placed: Sequence[float]) -> list[float]:
+    """A largest set of free floor slots off the target region, given the floor blocks at ``placed``.
 
+    A slot is a centre x in ``OFF_REGION_X_RANGES`` where one more floor block fits with ``MIN_GAP`` to
+    every placed block; the returned slots also keep ``MIN_GAP`` to each other, so blocks can be put into
+    all of them at once. Greedy leftmost packing per range, which is optimal on a line.
 
-def _has_free_slot(placed: list[float]) -> bool:
-    """Whether one more floor block fits off the target region with ``MIN_GAP`` to all ``placed`` blocks."""
+    The task sampler passes the blocks that stay put (target and distractors), not the obstacles: those
+    are the blocks to be moved into the slots. With two obstacles each one can block slots on at most one
+    side of the region, so moving first the obstacle whose slot the other one does not block always works.
+    """
     reach = BLOCK_SIZE + MIN_GAP
-    for lo, hi in _off_region_centre_ranges():
-        # Candidate centres: range ends and the points just clear of each placed block.
-        candidates = [lo, hi] + [p - reach for p in placed] + [p + reach for p in placed]
-        for c in candidates:
-            if lo - 1e-12 <= c <= hi + 1e-12 and all(abs(c - p) >= reach - 1e-12 for p in placed):
-                return True
-    return False
+    eps = 1e-12
+    slots: list[float] = []
+    for lo, hi in OFF_REGION_X_RANGES:
+        c = lo
+        while c <= hi + eps:
+            blockers = [p for p in placed if abs(c - p) < reach - eps]
+            if blockers:
+                c = max(blockers) + reach  # every centre in [c, that) overlaps one of the blockers
+                continue
+            slots.append(min(c, hi))
+            c += reach
+    return slots
+
+
+def _required_free_slots(num_obstacles: int) -> int:
+    """Free floor slots a sampled layout must leave, so that every obstacle can be put on the floor."""
+    return max(1, num_obstacles)
 
 
 def _sample_floor_x(
@@ -756,22 +790,22 @@ def _sample_block_xs(
         if x is None:
             return None
         xs.append(x)
-    off_region = _off_region_centre_ranges()
     for _ in range(num_distractors):
-        x = _sample_floor_x(rng, off_region, xs)
+        x = _sample_floor_x(rng, DISTRACTOR_X_RANGES, xs)
         if x is None:
             return None
         xs.append(x)
-    if not _has_free_slot(xs):
+    staying = [xs[0], *xs[1 + num_obstacles :]]  # target and distractors: the obstacles will be moved
+    if len(_free_slots(staying)) < _required_free_slots(num_obstacles):
         return None
     return xs
 
 
 def sample_initial_state(rng: np.random.Generator, num_obstacles: int, num_distractors: int) -> np.ndarray:
-    """Sample one initial state from the task distribution.
+    """Sample one initial state from the task distribution (rejection sampling, see ``Obstacle2DEnv``).
 
     Args:
-        rng: the only source of randomness.
+        rng: the only source of randomness (the result is a deterministic function of its state).
         num_obstacles: obstacle blocks overlapping the target region.
         num_distractors: extra blocks on the floor off the region.
 
@@ -788,7 +822,8 @@ def sample_initial_state(rng: np.random.Generator, num_obstacles: int, num_distr
     else:
         raise RuntimeError(
             f"could not sample a layout for num_obstacles={num_obstacles}, num_distractors={num_distractors} "
-            f"in {MAX_LAYOUT_TRIES} tries"
+            f"in {MAX_LAYOUT_TRIES} tries (rejection sampling: blocks {MIN_GAP} apart and "
+            f"{_required_free_slots(num_obstacles)} free floor slot(s) off the target region)"
         )
     gx = float(rng.uniform(*GRIPPER_INIT_X_RANGE))
     gy = float(rng.uniform(*GRIPPER_INIT_Y_RANGE))
@@ -800,31 +835,35 @@ def sample_initial_state(rng: np.random.Generator, num_obstacles: int, num_distr
     for i, x in enumerate(xs):
         state[block_slice(i)] = (x, FLOOR_REST_Y, 0.0, 0.0)
     ys = [FLOOR_REST_Y] * len(xs)
-    assert _max_penetration(gx, gy, xs, ys, -1) == 0.0, "sampled gripper overlaps a block"
+    assert _max_penetration(gx, gy, xs, ys, -1) == 0.0, "sampled gripper overlaps a block or a wall"
     return state
 
 
 def _off_region_capacity() -> int:
     """How many blocks fit on the floor without overlapping the region, with ``MIN_GAP`` between them."""
-    total = 0
-    for lo, hi in _off_region_centre_ranges():
-        if hi >= lo:
-            total += 1 + int(math.floor((hi - lo) / (BLOCK_SIZE + MIN_GAP) + 1e-9))
-    return total
+    return len(_free_slots([]))
 
 
 def _check_layout_feasible(num_obstacles: int, num_distractors: int) -> None:
     """Raise ValueError if no layout can satisfy the task distribution's constraints."""
-    # Off the region there must be room for the target, every distractor and one free slot.
-    needed = 1 + num_distractors + 1
+    # Off the region there must be room for the target, every distractor and the free slots.
+    slots = _required_free_slots(num_obstacles)
+    needed = 1 + num_distractors + slots
     capacity = _off_region_capacity()
     if needed > capacity:
-        max_distractors = capacity - 2
+        ranges = " U ".join(f"[{lo}, {hi}]" for lo, hi in OFF_REGION_X_RANGES)
+        max_distractors = capacity - 1 - slots
+        valid = (
+            f"0 <= num_distractors <= {max_distractors}"
+            if max_distractors >= 0
+            else "no num_distractors (num_obstacles is too large)"
+        )
         raise ValueError(
-            f"num_distractors={num_distractors} is infeasible with num_obstacles={num_obstacles}: the floor off "
-            f"the target region holds at most {capacity} blocks of size {BLOCK_SIZE} with gap {MIN_GAP}, "
-            f"but the target block, {num_distractors} distractor(s) and one free slot need {needed}; "
-            f"valid range: 0 <= num_distractors <= {max_distractors}"
+            f"num_obstacles={num_obstacles}, num_distractors={num_distractors} is infeasible: the floor off "
+            f"the target region (block centre x in {ranges}) holds at most {capacity} blocks of size "
+            f"{BLOCK_SIZE} with gap {MIN_GAP}, but the target block, {num_distractors} distractor(s) and "
+            f"{slots} free slot(s) for the obstacle(s) need {needed}; valid range for "
+            f"num_obstacles={num_obstacles}: {valid}"
         )
     probe = np.random.default_rng(0)
     for _ in range(MAX_LAYOUT_TRIES):
@@ -877,16 +916,22 @@ class Obstacle2DEnv(gymnasium.Env):
     **Randomizations** (per env, from ``np.random.default_rng(seed_i)`` only):
 
     - the target block rests on the floor fully off the target region, centre x uniform in
-      ``[0.1, 0.3]`` or ``[0.7, 0.9]`` (side chosen at random);
+      ``[0.0, 0.3]`` or ``[0.7, 1.0]`` (side chosen at random);
     - ``num_obstacles`` (1 or 2) obstacle blocks rest on the floor with centre x in ``[0.35, 0.65]``, so
       each overlaps the region by at least 0.05;
-    - ``num_distractors`` blocks rest on the floor off the region;
-    - all floor blocks keep a horizontal gap >= ``MIN_GAP``, and one more block still fits on the floor
-      off the region (infeasible combinations raise ValueError in the constructor);
-    - the gripper starts empty at x uniform in ``[0.1, 0.9]``, y uniform in ``[0.6, 0.9]``.
+    - ``num_distractors`` (0, 1 or 2) blocks rest on the floor fully off the region (centre x in
+      ``[0.0, 0.3]`` or ``[0.7, 1.0]``);
+    - all floor blocks keep a horizontal gap >= ``MIN_GAP``, and the target and distractors leave at
+      least ``max(1, num_obstacles)`` free floor slots off the region (x where a block fits with
+      ``MIN_GAP`` to them and to the other slots), so every obstacle can be put on the floor. Layouts are
+      drawn by rejection sampling (at most ``MAX_LAYOUT_TRIES`` tries, deterministic given the seed). The
+      floor off the region holds 4 blocks, so ``num_obstacles=2, num_distractors=2`` (needs 5) is
+      infeasible and raises ValueError in the constructor;
+    - the gripper starts empty at x uniform in ``[0, 1]``, y uniform in ``[0.6, 0.9]``.
 
     **Action** (per env): ``(dx, dy, grip)`` in ``[-0.1, 0.1] x [-0.1, 0.1] x [-1, 1]``. The commanded
-    position is clipped so the gripper and a held block stay in the world. ``grip > 0.5`` grasps the
+    gripper centre is clipped to ``x in [0, 1]``, ``y in [0.1, 1.0]`` (``[0.3, 1.0]`` while holding, so a
+    held block stays above the floor). ``grip > 0.5`` grasps the
     first block under the gripper (centred within ``GRASP_TOL_X``, top within ``GRASP_TOL_Y`` of the
     gripper bottom, at rest); ``grip < -0.5`` releases the held block; otherwise the hold is unchanged.
     A step that would make two boxes interpenetrate by more than ``COLLISION_TOL`` (e.g. pressing a

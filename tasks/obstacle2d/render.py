@@ -1,28 +1,38 @@
 """Numpy/PIL renderer for ``SlapObstacle2D-v1`` (no pygame, no display needed).
 
-The image shows the world square ``[0, 1]^2`` with a margin of ``MARGIN`` world units on every side, so
-the floor, walls and ceiling are visible as dark bands. y points up in the world and down in the image.
+The image shows the whole physical world between the walls, ``x in [WALL_INNER_MIN, WALL_INNER_MAX] =
+[-0.1, 1.1]`` and ``y in [FLOOR_Y, CEILING_Y] = [0, 1.1]`` (box centres lie in ``[0, 1]^2``, bodies reach
+0.1 further), with a margin of ``MARGIN`` world units on every side so that the floor, walls and ceiling
+are visible as dark bands. The image is square: the band above the ceiling is 0.1 taller than the others.
+y points up in the world and down in the image.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from PIL import Image, ImageDraw
+
 from slap_bench.tasks.obstacle2d.env import (
     BLOCK_OFFSET,
     BLOCK_SIZE,
     BLOCK_STRIDE,
+    CEILING_Y,
+    FLOOR_Y,
     GRIPPER_SIZE,
     GRIPPER_X_IDX,
     GRIPPER_Y_IDX,
     HELD_IDX,
     TARGET_REGION_CENTER_X,
     TARGET_REGION_WIDTH,
-    WORLD_MAX,
-    WORLD_MIN,
+    WALL_INNER_MAX,
+    WALL_INNER_MIN,
 )
 
-MARGIN = 0.04  # world units drawn outside [0, 1] on each side
+MARGIN = 0.04  # world units of wall drawn outside the physical world on each side
+VIEW_X_MIN = WALL_INNER_MIN - MARGIN
+VIEW_X_MAX = WALL_INNER_MAX + MARGIN
+VIEW_Y_MIN = FLOOR_Y - MARGIN
+VIEW_Y_MAX = VIEW_Y_MIN + (VIEW_X_MAX - VIEW_X_MIN)  # square view, reaches above CEILING_Y + MARGIN
 
 BACKGROUND_COLOR = (245, 245, 240)
 WALL_COLOR = (90, 90, 90)
@@ -42,14 +52,15 @@ class _Canvas:
 
     def __init__(self, size: int) -> None:
         self.size = size
-        self.lo = WORLD_MIN - MARGIN
-        self.scale = size / (WORLD_MAX - WORLD_MIN + 2 * MARGIN)
+        self.x_lo = VIEW_X_MIN
+        self.y_lo = VIEW_Y_MIN
+        self.scale = size / (VIEW_X_MAX - VIEW_X_MIN)
         self.image = Image.new("RGB", (size, size), BACKGROUND_COLOR)
         self.draw = ImageDraw.Draw(self.image)
 
     def to_px(self, x: float, y: float) -> tuple[float, float]:
         """Pixel coordinates of world point ``(x, y)``."""
-        return (x - self.lo) * self.scale, self.size - (y - self.lo) * self.scale
+        return (x - self.x_lo) * self.scale, self.size - (y - self.y_lo) * self.scale
 
     def rect(
         self,
@@ -87,16 +98,16 @@ def render_state(state: np.ndarray, num_obstacles: int, num_distractors: int, si
         (size, size, 3) uint8 RGB image.
     """
     c = _Canvas(size)
-    lo, hi, m = WORLD_MIN, WORLD_MAX, MARGIN
+    x0, x1, y0, y1 = VIEW_X_MIN, VIEW_X_MAX, VIEW_Y_MIN, VIEW_Y_MAX
     region_lo = TARGET_REGION_CENTER_X - TARGET_REGION_WIDTH / 2.0
     region_hi = TARGET_REGION_CENTER_X + TARGET_REGION_WIDTH / 2.0
 
-    c.rect(region_lo, lo, region_hi, hi, fill=REGION_TINT_COLOR)  # faint column above the region
-    c.rect(lo - m, lo - m, hi + m, lo, fill=WALL_COLOR)  # floor
-    c.rect(lo - m, hi, hi + m, hi + m, fill=WALL_COLOR)  # ceiling
-    c.rect(lo - m, lo - m, lo, hi + m, fill=WALL_COLOR)  # left wall
-    c.rect(hi, lo - m, hi + m, hi + m, fill=WALL_COLOR)  # right wall
-    c.rect(region_lo, lo - m, region_hi, lo, fill=REGION_COLOR)  # target region on the floor
+    c.rect(region_lo, FLOOR_Y, region_hi, CEILING_Y, fill=REGION_TINT_COLOR)  # faint column above the region
+    c.rect(x0, y0, x1, FLOOR_Y, fill=WALL_COLOR)  # floor
+    c.rect(x0, CEILING_Y, x1, y1, fill=WALL_COLOR)  # ceiling
+    c.rect(x0, y0, WALL_INNER_MIN, y1, fill=WALL_COLOR)  # left wall
+    c.rect(WALL_INNER_MAX, y0, x1, y1, fill=WALL_COLOR)  # right wall
+    c.rect(region_lo, y0, region_hi, FLOOR_Y, fill=REGION_COLOR)  # target region on the floor
 
     num_blocks = 1 + num_obstacles + num_distractors
     for i in range(num_blocks):

@@ -12,22 +12,26 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from slap_bench.tasks.obstacle2d.env import (
-    BLOCK_SIZE,
-    FLOOR_REST_Y,
-    GOAL_TOL_X,
-    GRIPPER_SIZE,
-    MAX_DELTA,
-    TARGET_REGION_CENTER_X,
-    TARGET_REGION_WIDTH,
-    Obstacle2DEnv,
-)
 
 from slap_bench.abstractions.operators import GroundOperator, PlanningDomain
 from slap_bench.abstractions.predicates import Predicate
 from slap_bench.abstractions.skills import Skill
 from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState
 from slap_bench.abstractions.system import System
+from slap_bench.tasks.obstacle2d.env import (
+    BLOCK_SIZE,
+    FLOOR_REST_Y,
+    GOAL_TOL_X,
+    GRIPPER_SIZE,
+    MAX_DELTA,
+    MIN_GAP,
+    REST_TOL_Y,
+    TARGET_REGION_CENTER_X,
+    TARGET_REGION_WIDTH,
+    WORLD_MAX,
+    WORLD_MIN,
+    Obstacle2DEnv,
+)
 
 DOMAIN_FILE = Path(__file__).with_name("domain.pddl")
 
@@ -35,7 +39,7 @@ ROBOT = Object("robot", "robot")
 TABLE = Object("table", "surface")
 TARGET_REGION = Object("target_region", "surface")
 
-REST_TOL_Y = 0.005  # a block within this of its floor height, and not held, rests on the floor
+TOL_EPS = 1e-9  # the env's success test compares with the same slack: goal atoms and success agree
 OVERLAP_MARGIN = 0.002  # horizontal overlap below this does not count (contact noise)
 TRAVEL_MARGIN = 0.02  # clearance kept above other blocks when moving sideways
 ALIGN_TOL = 1e-5  # actions are float32: positions closer than this count as reached
@@ -57,7 +61,7 @@ def _blocks(s: ObjectCentricState) -> dict[str, np.ndarray]:
         blocks = s.features["block"]
         held = blocks[..., 4] > 0.5
         dx = np.abs(blocks[..., 0] - TARGET_REGION_CENTER_X)
-        resting = ~held & (np.abs(blocks[..., 1] - FLOOR_REST_Y) < REST_TOL_Y)
+        resting = ~held & (np.abs(blocks[..., 1] - FLOOR_REST_Y) <= REST_TOL_Y + TOL_EPS)
         over_region = ~held & (dx < (BLOCK_SIZE + TARGET_REGION_WIDTH) / 2 - OVERLAP_MARGIN)
         overlap = resting & over_region
         shared = overlap.sum(axis=1, keepdims=True) > 1
@@ -66,7 +70,7 @@ def _blocks(s: ObjectCentricState) -> dict[str, np.ndarray]:
             "resting": resting,
             "over_region": over_region,
             "overlap": overlap,
-            "inside": resting & (dx <= GOAL_TOL_X),
+            "inside": resting & (dx <= GOAL_TOL_X + TOL_EPS),
             "only": overlap & ~shared,
             "shared": overlap & shared,
         }
@@ -151,7 +155,7 @@ class _MoveSkill(Skill):
         free = blocks[:, 4] < 0.5
         top = float((blocks[free, 1] + BLOCK_SIZE / 2).max()) if free.any() else 0.0
         below = GRIPPER_SIZE / 2 + (BLOCK_SIZE if holding else 0.0)
-        return min(top + below + TRAVEL_MARGIN, 1.0 - GRIPPER_SIZE / 2)
+        return min(top + below + TRAVEL_MARGIN, WORLD_MAX)
 
     def _step_to(self, state: ObjectCentricState, tx: float, ty: float, finish_grip: float) -> np.ndarray:
         gx, gy, holding, _, _ = self._scene(state)
@@ -207,16 +211,13 @@ class PlaceSkill(_MoveSkill):
         return self._step_to(state, self.goal_x, ty, finish_grip=-1.0)
 
 
-def free_floor_spot(state: ObjectCentricState, held: Object, gap: float = 0.01) -> float | None:
-    """The x on the floor, off the target region and clear of other blocks, nearest the gripper."""
+def free_floor_spot(state: ObjectCentricState, held: Object, gap: float = MIN_GAP) -> float | None:
+    """The x on the floor, off the target region (touching its edge is allowed) and at least ``gap``
+    from other blocks, nearest the gripper: the env's task sampler uses the same notion of a free slot."""
     half = BLOCK_SIZE / 2
-    lo, hi = half, 1.0 - half
-    forbidden = [
-        (
-            TARGET_REGION_CENTER_X - (TARGET_REGION_WIDTH / 2 + half + gap),
-            TARGET_REGION_CENTER_X + (TARGET_REGION_WIDTH / 2 + half + gap),
-        )
-    ]
+    lo, hi = WORLD_MIN, WORLD_MAX  # the range of box centres
+    reach = TARGET_REGION_WIDTH / 2 + half
+    forbidden = [(TARGET_REGION_CENTER_X - reach, TARGET_REGION_CENTER_X + reach)]
     for block in state.objects_of("block"):
         if block == held:
             continue
@@ -225,7 +226,7 @@ def free_floor_spot(state: ObjectCentricState, held: Object, gap: float = 0.01) 
     free = [(lo, hi)]
     for a, b in forbidden:
         free = [
-            seg for s0, s1 in free for seg in ((s0, min(s1, a)), (max(s0, b), s1)) if seg[1] - seg[0] > 1e-9
+            seg for s0, s1 in free for seg in ((s0, min(s1, a)), (max(s0, b), s1)) if seg[1] - seg[0] >= -1e-12
         ]
     if not free:
         return None
