@@ -20,6 +20,6 @@ class PurePlanning(Method):
     def evaluate(
         self, ctx: RunContext, task_seeds: list[int], video_dir: Path | None = None, num_videos: int = 0
     ) -> list[Episode]:
-        system = ctx.system_factory()
+        system = ctx.eval_system()
         planner = AbstractPlanner(system, ctx.preset.slap.planner)
         return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress)

@@ -4,7 +4,8 @@ Example::
 
     python -m slap_bench.run --method slap pure_planning --env obstacle2d --seed 0 --preset default
 
-Writes ``OUT/<env>/<method>/<preset>/results.json`` (never overwriting: a new run gets ``results.1.json``)
+Writes ``OUT/<env>/<method>/<preset>/results.json`` (``results_<split>.json`` for other splits; never
+overwriting: a new run gets ``results.1.json``)
 with one record per episode and the run's provenance, and prints a summary table.
 """
 
@@ -115,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
             runs = []
             for seed in seeds:
                 ctx = RunContext(args.env, preset, env_spec.system_factory(), train_seeds, seed,
-                                 run_dir / f"seed{seed}", args.workers, not args.no_progress)
+                                 run_dir / f"seed{seed}", args.workers, not args.no_progress,
+                                 eval_system_factory=env_spec.system_factory(**dict(split.env_kwargs)))
                 print(f"[{method_name}] seed {seed}: training" if method.needs_training else f"[{method_name}]",
                       flush=True)
                 report = method.train(ctx)
@@ -128,19 +130,20 @@ def main(argv: list[str] | None = None) -> int:
                                        _shortcut_counts(report, records), checkpoint_sha256(manifest)))
                 for r in records:
                     per_task.setdefault(method_name, {}).setdefault(r["task_seed"], []).append(r["plan_length"])
-            system = env_spec.system_factory()()
+            system = env_spec.system_factory(**dict(split.env_kwargs))()
             custom = bool(args.task_seeds)
             results = make_submission(
                 method={"name": method_name, "description": method.description, "preset": preset.name,
                         "preset_description": preset.description, "config": _config(preset)},
                 env=args.env, env_id=env_spec.env_id, env_kwargs=system.env_kwargs,
                 max_episode_steps=system.max_episode_steps,
-                split={"name": "custom" if custom else args.split, "version": None if custom else split.version,
-                       "task_seeds": task_seeds},
+                split={"name": "custom" if custom else args.split,
+                       "version": None if custom else split.version, "task_seeds": task_seeds},
                 train_task_seeds=train_seeds, runs=runs,
                 provenance=provenance(command, started_at, time.perf_counter() - started),
             )
-            path = next_free_path(run_dir / "results.json")
+            name = "results.json" if args.task_seeds or args.split == "test" else f"results_{args.split}.json"
+            path = next_free_path(run_dir / name)
             atomic_write_json(path, results)
             written.append(path)
             summaries[method_name] = results

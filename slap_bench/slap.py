@@ -12,7 +12,7 @@ import json
 import multiprocessing as mp
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +50,7 @@ class SlapConfig:
 
     def data_fingerprint(self, train_seeds: list[int], seed: int) -> str:
         """What the candidate data depends on: reuse cached data only if this matches."""
-        key = {"train_seeds": train_seeds, "seed": seed, "pruning": asdict(self.pruning),
+        key = {"train_seeds": train_seeds, "seed": seed, "pruning": asdict(self.pruning), "keep_grip": self.keep_grip,
                "t_eval": self.planner.t_eval, "max_nodes": self.planner.max_nodes}
         return hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -108,7 +108,8 @@ def train(
         wall["collect"] = time.perf_counter() - started
         steps["collect"] = data.env_steps
         started = time.perf_counter()
-        hits, steps["prune"] = parallel_rollout_hits(system_factory, data.candidates, config.pruning, seed, workers)
+        pruning = replace(config.pruning, keep_grip=config.keep_grip)
+        hits, steps["prune"] = parallel_rollout_hits(system_factory, data.candidates, pruning, seed, workers)
         wall["prune"] = time.perf_counter() - started
         candidates = data.candidates
         kept = prune(candidates, hits, config.pruning.k_rollout)
@@ -130,29 +131,29 @@ def train(
 
     manifest = Manifest(out_dir)
     grip_index = system.action_space.shape[0] - 1
-    jobs = []
-    budget_left = config.rl_step_budget
-    spent = sum(int(e.get("env_steps", 0)) for e in manifest.entries.values())
-    if budget_left is not None:
-        budget_left -= spent
-    for cand in kept:
-        if manifest.is_done(cand.id):
-            continue
-        if budget_left is not None and budget_left <= 0:
-            break
-        ppo = config.ppo
-        if budget_left is not None:
-            ppo = PPOConfig(**{**asdict(ppo), "total_timesteps": min(ppo.total_timesteps, budget_left)})
-            budget_left -= ppo.total_timesteps
-        jobs.append(
-            TrainingJob(
-                cand.id, system_factory, cand.target, cand.start_states,
-                system.policy_objects(cand.relevant_objects), config.shortcut_horizon, config.keep_grip,
-                grip_index, config.stochastic_policies, ppo, _seed_for(seed, cand.id), str(out_dir / cand.id),
-            )
-        )
-    started = time.perf_counter()
+    pending = [c for c in kept if not manifest.is_done(c.id)]
     by_id = {c.id: c for c in kept}
+
+    def budget_left(reserved: int) -> int | None:
+        """RL steps still free: the budget minus what finished shortcuts used and running ones may use."""
+        if config.rl_step_budget is None:
+            return None
+        spent = sum(int(e.get("env_steps", 0)) for e in manifest.entries.values())
+        return config.rl_step_budget - spent - reserved
+
+    def next_job(reserved: int) -> TrainingJob | None:
+        left = budget_left(reserved)
+        if not pending or (left is not None and left <= 0):
+            return None
+        cand = pending.pop(0)
+        ppo = config.ppo
+        if left is not None and left < ppo.total_timesteps:
+            ppo = replace(ppo, total_timesteps=left)
+        return TrainingJob(
+            cand.id, system_factory, cand.target, cand.start_states,
+            system.policy_objects(cand.relevant_objects), config.shortcut_horizon, config.keep_grip,
+            grip_index, config.stochastic_policies, ppo, _seed_for(seed, cand.id), str(out_dir / cand.id),
+        )
 
     def record(result: TrainingResult) -> None:
         cand = by_id[result.shortcut_id]
@@ -180,12 +181,26 @@ def train(
         if progress is not None:
             progress("train", len([e for e in manifest.entries.values() if e["status"] == "done"]), len(kept))
 
-    if workers > 1 and len(jobs) > 1:
-        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-            for result in pool.imap_unordered(train_shortcut, jobs):
-                record(result)
+    # Shortcuts go out in value order as workers free up, so steps saved by early stopping fund the next.
+    started = time.perf_counter()
+    if workers > 1 and len(pending) > 1:
+        with mp.get_context("spawn").Pool(min(workers, len(pending))) as pool:
+            running: dict[str, tuple[object, int]] = {}
+            while True:
+                while len(running) < workers:
+                    job = next_job(sum(r for _, r in running.values()))
+                    if job is None:
+                        break
+                    running[job.shortcut_id] = (pool.apply_async(train_shortcut, (job,)), job.ppo.total_timesteps)
+                if not running:
+                    break
+                done = next((k for k, (f, _) in running.items() if f.ready()), None)  # type: ignore[attr-defined]
+                if done is None:
+                    time.sleep(0.05)
+                    continue
+                record(running.pop(done)[0].get())  # type: ignore[attr-defined]
     else:
-        for job in jobs:
+        while (job := next_job(0)) is not None:
             record(train_shortcut(job))
     wall["train"] = wall.get("train", 0.0) + time.perf_counter() - started
     steps["train"] = sum(int(e.get("env_steps", 0)) for e in manifest.entries.values())

@@ -18,7 +18,8 @@ from slap_bench.planning.planner import AbstractPlanner, Episode
 
 @dataclass
 class RunContext:
-    """One (method, env, preset, training seed) run."""
+    """One (method, env, preset, training seed) run. Training uses ``system_factory`` (the training task
+    distribution); evaluation uses ``eval_system_factory`` (the split's env kwargs, e.g. more objects)."""
 
     env_name: str
     preset: Preset
@@ -28,6 +29,10 @@ class RunContext:
     out_dir: Path
     workers: int = 1
     progress: bool = True
+    eval_system_factory: Callable[[], System] | None = None
+
+    def eval_system(self) -> System:
+        return (self.eval_system_factory or self.system_factory)()
 
 
 class Method(ABC):

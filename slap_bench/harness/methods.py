@@ -46,7 +46,7 @@ class Slap(Method):
     def evaluate(
         self, ctx: RunContext, task_seeds: list[int], video_dir: Path | None = None, num_videos: int = 0
     ) -> list[Episode]:
-        system = ctx.system_factory()
+        system = ctx.eval_system()
         planner = slap.make_planner(system, ctx.preset.slap, self.library_dir(ctx))
         return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress)
 

@@ -47,6 +47,7 @@ def _obstacle2d() -> dict[str, Preset]:
                 max_shortcuts=150,
                 rl_step_budget=500_000,
                 train_useless=False,
+                keep_grip=True,
             ),
             num_train_tasks=40,
         ),

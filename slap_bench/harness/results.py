@@ -26,7 +26,9 @@ from slap_bench.planning.planner import Episode
 
 LEGACY_SCHEMA = "slap_bench.results/v1"  # the format before leaderboard submissions (convertible)
 SUBMISSION_SCHEMA_VERSION = "1.0"
-_PACKAGES = ("slap_bench", "torch", "numpy", "gymnasium", "stable-baselines3", "pymunk", "mani-skill", "sapien")
+_PACKAGES = (
+    "slap_bench", "torch", "numpy", "gymnasium", "stable-baselines3", "pymunk", "mani-skill", "sapien",
+)
 
 
 def encode_actions(actions: list[np.ndarray]) -> tuple[str, str]:
@@ -50,7 +52,8 @@ def episode_record(episode: Episode) -> dict[str, Any]:
         "planning_time_s": round(episode.planning_time_s, 4),
         "planning_env_steps": episode.planning_env_steps,
         "replans": episode.replans,
-        "graph": {"nodes": episode.graph_nodes, "edges": episode.graph_edges, "shortcut_edges": episode.shortcut_edges},
+        "graph": {"nodes": episode.graph_nodes, "edges": episode.graph_edges,
+                  "shortcut_edges": episode.shortcut_edges},
         "abstract_plan": [
             {"edge": s.label, "shortcut": s.is_shortcut, "shortcut_id": s.shortcut_id, "steps": s.steps,
              "planned_steps": s.planned_steps, "reached": s.reached}
@@ -83,7 +86,8 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
 
 def git_commit(root: Path) -> tuple[str | None, bool | None]:
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True)
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                                check=True)
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
                                capture_output=True, text=True, check=True)
         return commit.stdout.strip(), bool(dirty.stdout.strip())

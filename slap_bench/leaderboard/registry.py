@@ -21,7 +21,14 @@ MIN_SEEDS_TO_RANK = 5
 #: the splits that are never evaluation splits
 TRAINING_SPLITS = frozenset({"train"})
 
-USES_FLAGS = ("predefined_skills", "abstractions", "planner", "shortcut_data", "simulator_resets", "demonstrations")
+USES_FLAGS = (
+    "predefined_skills",
+    "abstractions",
+    "planner",
+    "shortcut_data",
+    "simulator_resets",
+    "demonstrations",
+)
 
 
 @dataclass(frozen=True)
@@ -45,8 +52,10 @@ class BenchmarkEnv:
 
 
 BENCHMARK_ENVS: dict[str, BenchmarkEnv] = {
-    "obstacle2d": BenchmarkEnv("obstacle2d", "Obstacle 2D", sim_backend="pymunk", action_dim=3, max_episode_steps=100),
-    # "obstacle_tower": BenchmarkEnv("obstacle_tower", "Obstacle Tower", "physx_cpu", 8, 500),  # when it lands
+    "obstacle2d": BenchmarkEnv(
+        "obstacle2d", "Obstacle 2D", sim_backend="pymunk", action_dim=3, max_episode_steps=100
+    ),
+    # when it lands: "obstacle_tower": BenchmarkEnv("obstacle_tower", "Obstacle Tower", "physx_cpu", 8, 500),
 }
 
 
@@ -68,15 +77,31 @@ def _uses(**flags: bool) -> dict[str, bool]:
 
 METHOD_CARDS: dict[str, MethodCard] = {
     "slap": MethodCard(
-        "slap", "SLAP", "ppo-shortcuts",
-        _uses(predefined_skills=True, abstractions=True, planner=True, shortcut_data=True, simulator_resets=True,
-              demonstrations=False),
+        "slap",
+        "SLAP",
+        "ppo-shortcuts",
+        _uses(
+            predefined_skills=True,
+            abstractions=True,
+            planner=True,
+            shortcut_data=True,
+            simulator_resets=True,
+            demonstrations=False,
+        ),
         paper_url="https://arxiv.org/abs/2511.01107",
     ),
     "pure_planning": MethodCard(
-        "pure_planning", "Pure Planning", "dijkstra",
-        _uses(predefined_skills=True, abstractions=True, planner=True, shortcut_data=False, simulator_resets=True,
-              demonstrations=False),
+        "pure_planning",
+        "Pure Planning",
+        "dijkstra",
+        _uses(
+            predefined_skills=True,
+            abstractions=True,
+            planner=True,
+            shortcut_data=False,
+            simulator_resets=True,
+            demonstrations=False,
+        ),
     ),
 }
 
@@ -97,17 +122,37 @@ class Track:
 
 #: in order; a submission belongs to the first track that admits its ``uses``
 TRACKS: tuple[Track, ...] = (
-    Track("demonstrations", "methods that learn from demonstrations (any other inputs)",
-          requires=frozenset({"demonstrations"})),
-    Track("planning-with-skills", "oracle abstractions + the given skills + an abstract planner (SLAP, Pure Planning)",
-          requires=frozenset({"abstractions", "predefined_skills", "planner"}), forbids=frozenset({"demonstrations"})),
-    Track("abstractions-rl", "oracle abstractions (as subgoals, rewards or a planner over learned policies) without "
-          "planning over the given skills", requires=frozenset({"abstractions"}), forbids=frozenset({"demonstrations"})),
-    Track("skills-no-abstractions", "the given skills as actions, no abstractions and no planner (hierarchical RL)",
-          requires=frozenset({"predefined_skills"}),
-          forbids=frozenset({"abstractions", "planner", "shortcut_data", "demonstrations"})),
-    Track("no-abstractions", "low-level actions only: no skills, abstractions, planner or demonstrations (pure RL)",
-          forbids=frozenset({"predefined_skills", "abstractions", "planner", "shortcut_data", "demonstrations"})),
+    Track(
+        "demonstrations",
+        "methods that learn from demonstrations (any other inputs)",
+        requires=frozenset({"demonstrations"}),
+    ),
+    Track(
+        "planning-with-skills",
+        "oracle abstractions + the given skills + an abstract planner (SLAP, Pure Planning)",
+        requires=frozenset({"abstractions", "predefined_skills", "planner"}),
+        forbids=frozenset({"demonstrations"}),
+    ),
+    Track(
+        "abstractions-rl",
+        "oracle abstractions (as subgoals, rewards or a planner over learned policies) without "
+        "planning over the given skills",
+        requires=frozenset({"abstractions"}),
+        forbids=frozenset({"demonstrations"}),
+    ),
+    Track(
+        "skills-no-abstractions",
+        "the given skills as actions, no abstractions and no planner (hierarchical RL)",
+        requires=frozenset({"predefined_skills"}),
+        forbids=frozenset({"abstractions", "planner", "shortcut_data", "demonstrations"}),
+    ),
+    Track(
+        "no-abstractions",
+        "low-level actions only: no skills, abstractions, planner or demonstrations (pure RL)",
+        forbids=frozenset(
+            {"predefined_skills", "abstractions", "planner", "shortcut_data", "demonstrations"}
+        ),
+    ),
 )
 
 #: flag -> flags it implies (a method that does not use abstractions cannot use the planner, ...)
@@ -119,8 +164,13 @@ USES_IMPLIES: dict[str, tuple[str, ...]] = {
 
 def uses_violations(uses: dict[str, bool]) -> list[str]:
     """Human-readable violations of :data:`USES_IMPLIES`."""
-    return [f"uses.{flag} requires uses.{needed}" for flag, needs in USES_IMPLIES.items() if uses.get(flag)
-            for needed in needs if not uses.get(needed)]
+    return [
+        f"uses.{flag} requires uses.{needed}"
+        for flag, needs in USES_IMPLIES.items()
+        if uses.get(flag)
+        for needed in needs
+        if not uses.get(needed)
+    ]
 
 
 def derive_track(uses: dict[str, bool]) -> str | None:

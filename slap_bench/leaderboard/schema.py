@@ -1,5 +1,6 @@
-"""Typed models of a leaderboard submission (schema version 1.0); the committed JSON Schema
-(``leaderboards/schema/submission-v1.json``) is generated from them by ``python -m slap_bench.leaderboard schema``.
+"""Typed models of a leaderboard submission (schema version 1.0). The committed JSON Schema
+(``leaderboards/schema/submission-v1.json``) is generated from them by
+``python -m slap_bench.leaderboard schema``.
 
 The models check types and shapes only (strictly: no string-to-number or int-to-bool coercion, no unknown
 keys). Everything that needs the registries (splits, envs, tracks) is checked by
@@ -67,9 +68,13 @@ class BenchmarkInfo(_Model):
 
 
 class Protocol(_Model):
-    eval_split: str = Field(description="name of a frozen split, e.g. test (or custom, which is never ranked)")
+    eval_split: str = Field(
+        description="name of a frozen split, e.g. test (or custom, which is never ranked)"
+    )
     split_version: int | None = Field(ge=1)
-    split_sha256: Sha256 | None = Field(description="hash of the split (env, name, version, seeds, env_kwargs)")
+    split_sha256: Sha256 | None = Field(
+        description="hash of the split (env, name, version, seeds, env_kwargs)"
+    )
     task_seeds: list[Annotated[int, Field(ge=0)]] = Field(min_length=1)
     task_seeds_sha256: Sha256
     train_task_seeds: list[Annotated[int, Field(ge=0)]] = Field(default_factory=list)
@@ -130,7 +135,9 @@ class EpisodeRecord(_Model):
 
 class Run(_Model):
     train_seed: int | None = Field(ge=0, description="null for a method that does not train")
-    checkpoint_sha256: Sha256 | None = Field(description="sha256 of the run's shortcut manifest (or checkpoint)")
+    checkpoint_sha256: Sha256 | None = Field(
+        description="sha256 of the run's shortcut manifest (or checkpoint)"
+    )
     train_env_steps: Count
     train_wall_clock_s: Seconds = 0.0
     shortcut_counts: ShortcutCounts | None = None
@@ -175,7 +182,9 @@ class Certificate(_Model):
 
     version: Literal[1] = 1
     created_utc: str
-    content_sha256: Sha256 = Field(description="sha256 of the canonical JSON of the submission without certificate")
+    content_sha256: Sha256 = Field(
+        description="sha256 of the canonical JSON of the submission without certificate"
+    )
     sample_seed: int
     sample_size: Count
     population: Count

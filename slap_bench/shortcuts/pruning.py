@@ -21,10 +21,13 @@ from slap_bench.shortcuts.candidates import ShortcutCandidate
 
 @dataclass(frozen=True)
 class PruningConfig:
+    """``keep_grip``: random actions hold the start state's grip command, as the shortcut policies will."""
+
     n_rollout: int
     t_rollout: int
     k_rollout: int
     batch_size: int = 100
+    keep_grip: bool = False
 
 
 def rollout_hits(
@@ -59,10 +62,13 @@ def rollout_hits(
                 env = system.make_env(len(idx))
                 system.reset(env, list(range(len(idx))))
             system.set_state(env, starts[idx])
+            grip = _grip_commands(system, system.perceive(env)) if config.keep_grip else None
             hit = np.zeros((len(idx), len(group)), dtype=bool)
             alive = np.ones(len(idx), dtype=bool)
             for _ in range(config.t_rollout):
                 actions = rng.uniform(low, high, size=(len(idx), low.shape[0])).astype(np.float32)
+                if grip is not None:
+                    actions[:, -1] = grip
                 _, _, terminated, _, _ = env.step(actions)
                 env_steps += int(alive.sum())
                 masks = system.atom_masks(system.perceive(env))  # (B, n_atoms)
@@ -77,6 +83,14 @@ def rollout_hits(
         for cand, count in zip(group, counts.tolist(), strict=True):
             hits[cand.id] = count
     return hits, env_steps
+
+
+def _grip_commands(system: System, state: object) -> np.ndarray:
+    """(B,) grip command of every env's robot (the last action dimension is the gripper)."""
+    from slap_bench.abstractions.structs import to_numpy
+
+    robot = state.objects_of(system.robot_type)[0]  # type: ignore[attr-defined]
+    return to_numpy(state.get(robot, "grip")).astype(np.float32)  # type: ignore[attr-defined]
 
 
 def _hits_job(args: tuple) -> tuple[dict[str, int], int]:
