@@ -25,6 +25,7 @@ from slap_bench.harness.methods import METHODS
 from slap_bench.harness.presets import PRESETS
 from slap_bench.harness.results import (
     checkpoint_sha256,
+    code_state,
     episode_record,
     make_submission,
     next_free_path,
@@ -64,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--env", required=True, choices=sorted(ENVS), metavar="ENV",
                         help=f"one of: {', '.join(sorted(ENVS))}")
     parser.add_argument("--preset", default="default", metavar="PRESET",
-                        help="smoke | default | paper (see slap_bench/harness/presets.py)")
+                        help="smoke | default | paper (see slap_bench/harness/presets.py; baselines: slap_bench/baselines/presets.py)")
     parser.add_argument("--seed", nargs="+", type=_seed, default=[0], metavar="S", help="training seeds")
     parser.add_argument("--split", default="test", help="evaluation split (default: test)")
     parser.add_argument("--task-seeds", nargs="+", type=_seed, default=None, metavar="T",
@@ -85,8 +86,11 @@ def _fail(parser: argparse.ArgumentParser, message: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.preset not in PRESETS[args.env]:
-        _fail(parser, f"unknown preset {args.preset!r} for env {args.env}; valid presets: {sorted(PRESETS[args.env])}")
+    for method_name in args.method:
+        valid = _presets(METHODS[method_name], args.env)
+        if args.preset not in valid:
+            owner = "" if valid is PRESETS[args.env] else f" of method {method_name}"
+            _fail(parser, f"unknown preset {args.preset!r} for env {args.env}{owner}; valid presets: {sorted(valid)}")
     if len(set(args.seed)) != len(args.seed):
         _fail(parser, f"duplicate training seeds in --seed {args.seed}")
     if args.video < 0:
@@ -95,21 +99,26 @@ def main(argv: list[str] | None = None) -> int:
         split = get_split(args.env, args.split)
     except KeyError as exc:
         _fail(parser, str(exc.args[0]))
-    preset = PRESETS[args.env][args.preset]
     env_spec = ENVS[args.env]
     task_seeds = list(args.task_seeds) if args.task_seeds else list(split.task_seeds)
     train_split = get_split(args.env, "train")
-    train_seeds = list(train_split.task_seeds[: preset.num_train_tasks])
-    if set(task_seeds) & set(train_seeds):
-        _fail(parser, f"task seeds {sorted(set(task_seeds) & set(train_seeds))} are training tasks; "
-                      f"evaluate on held-out seeds")
+    setups = {}  # method -> (its preset, its training tasks); each method may have its own presets
+    for method_name in args.method:
+        preset = _presets(METHODS[method_name], args.env)[args.preset]
+        train_seeds = list(train_split.task_seeds[: preset.num_train_tasks])
+        if set(task_seeds) & set(train_seeds):
+            _fail(parser, f"task seeds {sorted(set(task_seeds) & set(train_seeds))} are training tasks; "
+                          f"evaluate on held-out seeds")
+        setups[method_name] = (preset, train_seeds)
     command = [Path(sys.executable).name, "-m", "slap_bench.run", *(argv if argv is not None else sys.argv[1:])]
+    code = code_state()  # read before the run: files may change while it trains
     summaries: dict[str, dict[str, Any]] = {}
     per_task: dict[str, dict[int, list[int]]] = {}
     written = []
     try:
         for method_name in args.method:
             method = METHODS[method_name]
+            preset, train_seeds = setups[method_name]
             started_at, started = dt.datetime.now(dt.timezone.utc), time.perf_counter()
             run_dir = args.out / args.env / method_name / args.preset
             seeds = args.seed if method.needs_training else args.seed[:1]
@@ -140,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
                 split={"name": "custom" if custom else args.split,
                        "version": None if custom else split.version, "task_seeds": task_seeds},
                 train_task_seeds=train_seeds, runs=runs,
-                provenance=provenance(command, started_at, time.perf_counter() - started),
+                provenance=provenance(command, started_at, time.perf_counter() - started, code),
             )
             name = "results.json" if args.task_seeds or args.split == "test" else f"results_{args.split}.json"
             path = next_free_path(run_dir / name)
@@ -164,20 +173,28 @@ def _shortcut_counts(report: dict[str, Any], records: list[dict[str, Any]]) -> d
             "used": len(used)}
 
 
+def _presets(method: Any, env: str) -> dict[str, Any]:
+    """A method's presets for ``env``: its own (baselines) or SLAP's (slap_bench/harness/presets.py)."""
+    own = getattr(method, "presets", None)
+    return own(env) if own is not None else PRESETS[env]
+
+
 def _config(preset: Any) -> dict[str, Any]:
     from dataclasses import asdict
 
+    if hasattr(preset, "record"):  # a baseline preset records its own config
+        return preset.record()
     return {"num_train_tasks": preset.num_train_tasks, **asdict(preset.slap)}
 
 
 def _print_table(summaries: dict[str, dict[str, Any]], per_task: dict[str, dict[int, list[int]]]) -> None:
-    header = f"{'method':<15} {'runs':>4} {'success':>8} {'plan length':>16} {'plan time s':>11} {'shortcuts c/p/l/u':>18}"
+    header = f"{'method':<17} {'runs':>4} {'success':>8} {'plan length':>16} {'plan time s':>11} {'shortcuts c/p/l/u':>18}"
     print("\n" + header + "\n" + "-" * len(header))
     for name, res in summaries.items():
         s = res["summary"]
         counts = [r["shortcut_counts"] for r in res["runs"] if r["shortcut_counts"]]
         c = "/".join(str(round(statistics.fmean(x[k] for x in counts), 1)) for k in ("candidates", "pruned", "learned", "used")) if counts else "-"
-        print(f"{name:<15} {len(res['runs']):>4} {s['success_rate']:>8.0%} "
+        print(f"{name:<17} {len(res['runs']):>4} {s['success_rate']:>8.0%} "
               f"{s['plan_length_mean']:>9.1f} ± {s['plan_length_std']:<4.1f} {s['planning_time_s_mean']:>11.2f} {c:>18}")
     if "slap" in per_task and "pure_planning" in per_task:
         pp = {t: statistics.fmean(v) for t, v in per_task["pure_planning"].items()}

@@ -153,7 +153,7 @@ def test_video_is_recorded_with_one_frame_per_step(tmp_path: Path) -> None:
                  "--video", "1"]) == 0
     res = _results(tmp_path, "pure_planning")
     video = tmp_path / "obstacle2d" / "pure_planning" / "smoke" / "seed0" / "videos" / "pure_planning_task10003.mp4"
-    frames = list(imageio.get_reader(video))
+    frames = list(imageio.get_reader(video).iter_data())  # (its len() is inf for mp4)
     assert len(frames) == res["runs"][0]["episodes"][0]["executed_steps"] + 1  # the start frame plus every step
     assert frames[0].shape == (256, 256, 3)
 
@@ -165,3 +165,16 @@ def test_throughput_reports_positive_rates(capsys: pytest.CaptureFixture[str]) -
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert [(r["num_envs"], r["predicates"]) for r in rows] == [(1, False), (1, True), (4, False), (4, True)]
     assert all(r["steps_per_s"] > 100 for r in rows)
+
+
+def test_same_seed_same_results(smoke_run: Path, tmp_path: Path) -> None:
+    """Training and evaluation are deterministic on the CPU: a second run reproduces every policy and action."""
+    assert main(["--method", "slap", *SMOKE, "--out", str(tmp_path), "--task-seeds", "10000", "10001",
+                 "10002"]) == 0
+    first, second = _results(smoke_run, "slap"), _results(tmp_path, "slap")
+    key = [(e["task_seed"], e["plan_length"], e["actions_sha256"]) for e in first["runs"][0]["episodes"]]
+    assert key == [(e["task_seed"], e["plan_length"], e["actions_sha256"]) for e in second["runs"][0]["episodes"]]
+    lib = Path("obstacle2d") / "slap" / "smoke" / "seed0" / "shortcuts" / "manifest.json"
+    hashes = [{k: v["policy_sha256"] for k, v in json.loads((root / lib).read_text())["shortcuts"].items()}
+              for root in (smoke_run, tmp_path)]
+    assert hashes[0] == hashes[1] and hashes[0]

@@ -27,6 +27,13 @@ def _obstacle2d(**kwargs: Any) -> System:
     return Obstacle2DSystem(**kwargs)
 
 
+def _obstacle_tower(**kwargs: Any) -> System:
+    from slap_bench.tasks.obstacle_tower.system import ObstacleTowerSystem
+
+    return ObstacleTowerSystem(**kwargs)
+
+
 ENVS: dict[str, EnvSpec] = {
     "obstacle2d": EnvSpec("obstacle2d", "SlapObstacle2D-v1", _obstacle2d, {}),
+    "obstacle_tower": EnvSpec("obstacle_tower", "SlapObstacleTower-v1", _obstacle_tower, {}),
 }

@@ -13,6 +13,18 @@ from slap_bench.harness.method import Method, RunContext, evaluate_planner
 from slap_bench.planning.planner import Episode
 
 
+def _baselines() -> list[Method]:
+    """The learning baselines (slap_bench/baselines), each with its own presets."""
+    from slap_bench.baselines.abstract_goals import AbstractHERBaseline, AbstractSubgoalsBaseline
+    from slap_bench.baselines.hrl import HRLBaseline, HRLMaskedBaseline
+    from slap_bench.baselines.ppo import PPOBaseline
+    from slap_bench.baselines.sac_her import SACHERBaseline
+    from slap_bench.baselines.sol import SOLBaseline
+
+    return [PPOBaseline(), SACHERBaseline(), HRLBaseline(), HRLMaskedBaseline(), SOLBaseline(),
+            AbstractSubgoalsBaseline(), AbstractHERBaseline()]
+
+
 class Slap(Method):
     name = "slap"
     description = "Shortcut Learning for Abstract Planning: given options + PPO shortcuts, planned with Dijkstra"
@@ -52,3 +64,4 @@ class Slap(Method):
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (Slap(), PurePlanning())}
+METHODS.update({m.name: m for m in _baselines()})

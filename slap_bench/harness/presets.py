@@ -67,4 +67,56 @@ def _obstacle2d() -> dict[str, Preset]:
     }
 
 
-PRESETS: dict[str, dict[str, Preset]] = {"obstacle2d": _obstacle2d()}
+def _obstacle_tower() -> dict[str, Preset]:
+    # Skills take 20-35 steps; t_eval leaves room for a re-grasp. One expansion per node: on test task
+    # 10000, re-expanding nodes from costlier paths found the same 189-step plan with 34 % more simulation.
+    planner = PlannerConfig(max_nodes=1300, t_eval=150, max_expansions_per_node=1, max_replans=5)
+    return {
+        "smoke": Preset(
+            "smoke",
+            "CI-sized: 1 training task, 10 rollouts of 100 steps (K=1), 2 shortcuts x 3k PPO steps",
+            SlapConfig(
+                planner=planner,
+                pruning=PruningConfig(n_rollout=10, t_rollout=100, k_rollout=1),
+                ppo=PPOConfig(total_timesteps=3_000, n_envs=2, n_steps=100, batch_size=50),
+                shortcut_horizon=100,
+                max_shortcuts=2,
+                train_useless=False,
+                keep_grip=True,
+            ),
+            num_train_tasks=1,
+        ),
+        "default": Preset(
+            "default",
+            "10 training tasks, paper pruning (N=100, T=300, K=5), gripper kept by shortcut policies (as in the "
+            "reference, whose RL cannot grasp), value-ordered PPO up to 100k steps per shortcut, 1M in all",
+            SlapConfig(
+                planner=planner,
+                pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
+                ppo=PPOConfig(total_timesteps=100_000, n_envs=4, n_steps=100, batch_size=100),
+                shortcut_horizon=100,
+                max_shortcuts=150,
+                rl_step_budget=1_000_000,
+                train_useless=False,
+                keep_grip=True,
+            ),
+            num_train_tasks=10,
+        ),
+        "paper": Preset(
+            "paper",
+            "Paper values: 10 training tasks, N=100, T=300, K=5, t_eval 150, PPO batch 16, 100-step shortcut "
+            "episodes, 3000 episodes per shortcut (300k steps), lr 3e-4, entropy 0.01, gripper kept",
+            SlapConfig(
+                planner=planner,
+                pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
+                ppo=PPOConfig(total_timesteps=300_000, n_envs=1, n_steps=100, batch_size=16, window=100),
+                shortcut_horizon=100,
+                max_shortcuts=150,
+                keep_grip=True,
+            ),
+            num_train_tasks=10,
+        ),
+    }
+
+
+PRESETS: dict[str, dict[str, Preset]] = {"obstacle2d": _obstacle2d(), "obstacle_tower": _obstacle_tower()}

@@ -95,9 +95,16 @@ def git_commit(root: Path) -> tuple[str | None, bool | None]:
         return None, None
 
 
-def provenance(command: list[str], started: dt.datetime, wall_clock_s: float) -> dict[str, Any]:
-    root = Path(__file__).resolve().parents[2]
-    commit, dirty = git_commit(root)
+def code_state() -> tuple[str | None, bool | None]:
+    """(commit, dirty) of the code checkout, read when a run starts (the code it runs with)."""
+    return git_commit(Path(__file__).resolve().parents[2])
+
+
+def provenance(
+    command: list[str], started: dt.datetime, wall_clock_s: float,
+    code: tuple[str | None, bool | None] | None = None,
+) -> dict[str, Any]:
+    commit, dirty = code if code is not None else code_state()
     versions = {}
     for name in _PACKAGES:
         try:

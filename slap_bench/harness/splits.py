@@ -42,7 +42,11 @@ SPLITS: dict[str, dict[str, Split]] = {
         # Extension point for stochastic / partially observable splits (the ManiSkill envs): put the noise or
         # observation settings in env_kwargs (e.g. ("obs_noise_std", 0.01)), and register the split's minimum
         # episodes per task in slap_bench/leaderboard/registry.py (BenchmarkEnv.min_episodes_per_task).
-    }
+    },
+    "obstacle_tower": {
+        "train": Split("obstacle_tower", "train", 1, tuple(range(0, 100))),
+        "test": Split("obstacle_tower", "test", 1, tuple(range(10_000, 10_010))),
+    },
 }
 
 

@@ -103,6 +103,29 @@ METHOD_CARDS: dict[str, MethodCard] = {
             demonstrations=False,
         ),
     ),
+    "ppo": MethodCard("ppo", "PPO", "flat", _uses(
+        predefined_skills=False, abstractions=False, planner=False, shortcut_data=False, simulator_resets=False,
+        demonstrations=False)),
+    "sac_her": MethodCard("sac_her", "SAC+HER", "future", _uses(
+        predefined_skills=False, abstractions=False, planner=False, shortcut_data=False, simulator_resets=False,
+        demonstrations=False)),
+    # Both HRL variants run given skills until their operators' target atoms (and the masked one checks
+    # preconditions), so they use the abstractions, but no planner.
+    "hrl": MethodCard("hrl", "Hierarchical RL", "activations", _uses(
+        predefined_skills=True, abstractions=True, planner=False, shortcut_data=False, simulator_resets=False,
+        demonstrations=False)),
+    "hrl_masked": MethodCard("hrl_masked", "Hierarchical RL (masked)", "masked-categorical", _uses(
+        predefined_skills=True, abstractions=True, planner=False, shortcut_data=False, simulator_resets=False,
+        demonstrations=False)),
+    "sol": MethodCard("sol", "SOL", "shortcut-options", _uses(
+        predefined_skills=True, abstractions=True, planner=True, shortcut_data=True, simulator_resets=True,
+        demonstrations=False)),
+    "abstract_subgoals": MethodCard("abstract_subgoals", "Abstract Subgoals", "shared-ppo", _uses(
+        predefined_skills=True, abstractions=True, planner=True, shortcut_data=True, simulator_resets=True,
+        demonstrations=False)),
+    "abstract_her": MethodCard("abstract_her", "Abstract HER", "node-her-sac", _uses(
+        predefined_skills=True, abstractions=True, planner=True, shortcut_data=True, simulator_resets=True,
+        demonstrations=False)),
 }
 
 

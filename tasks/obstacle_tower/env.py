@@ -31,10 +31,11 @@ ManiSkill's flat state followed by the arm controller's target::
     7  arm controller target joint positions
 
 ``env.state_layout`` gives the slices by name. The static table and floor are not part of the state
-(they never move). ``set_state`` restores all of it, controller target included: stepping from a
-restored state is repeatable bit for bit, provided the env has been stepped at least once since its
-last reset (PhysX warm-up; ``ObstacleTowerSystem.reset`` takes that step). A restore is *not* an exact
-continuation of the run that produced the state (PhysX caches contacts outside the state).
+(they never move). ``set_state`` restores all of it, controller target included. On the CPU sim it
+first moves every body into a fresh PhysX system (``_fresh_physx_system``) and takes one warm-up
+substep, and sleeping is disabled: stepping from a restored state is then repeatable bit for bit,
+whatever the env did before. A restore is *not* an exact continuation of the run that produced the
+state (that run's PhysX contact caches are not part of any state).
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import common, sapien_utils
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.pose import Pose
-from mani_skill.utils.structs.types import GPUMemoryConfig, SimConfig
+from mani_skill.utils.structs.types import GPUMemoryConfig, SceneConfig, SimConfig
+from sapien import physx
 
 from slap_bench.tasks.obstacle_tower import ik
 
@@ -187,10 +189,10 @@ def on_relation(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``On(a, b)`` for every pair, as (B, n, n) bool, and a's bottom-below-b's-top "touching" (B, n, n).
 
-    On(a, b): a is movable, a != b, their footprints overlap by more than ``OVERLAP_MIN``, a's lowest
+    Objects are ordered (table, pad, blocks...). On(a, b): a is not the table, a != b, their footprints overlap by more than ``OVERLAP_MIN``, a's lowest
     point is within ``Z_TOL`` of b's highest point, b is the highest such support of a (within
-    ``SUPPORT_EPS``), and both move slower than ``REST_SPEED``. Touching(a, b): footprints overlap and
-    a's bottom is no higher than ``Z_TOL`` above b's top (a rests on or leans against b).
+    ``SUPPORT_EPS``), and both move slower than ``REST_SPEED``. Touching(a, b): a is movable, footprints
+    overlap and a's bottom is no higher than ``Z_TOL`` above b's top (a rests on or leans against b).
     """
     rot = quat_to_matrix(quat)
     vertical, _, _ = _footprints(rot, half)
@@ -200,7 +202,10 @@ def on_relation(
     n = pos.shape[1]
     eye = torch.eye(n, dtype=torch.bool, device=pos.device)
     gap = bottom[:, :, None] - top[:, None, :]  # (B, a, b)
-    cand = overlap & (gap.abs() < Z_TOL) & ~eye & movable[None, :, None]
+    # anything but the table can rest on something (the pad rests on the table, as in the reference)
+    rests = torch.ones_like(movable)
+    rests[0] = False
+    cand = overlap & (gap.abs() < Z_TOL) & ~eye & rests[None, :, None]
     top_b = torch.where(cand, top[:, None, :].expand_as(gap), torch.full_like(gap, -1e9))
     highest = top_b.max(dim=2, keepdim=True).values
     support = cand & (top[:, None, :] >= highest - SUPPORT_EPS)
@@ -405,7 +410,8 @@ class ObstacleTowerEnv(BaseEnv):
     - the gripper holds no block
 
     Keyword arguments: ``num_obstacles`` (0-4, default 3), ``num_distractors`` (0-3, default 0),
-    ``block_mass`` (kg, 0.05-2.0, default 0.5) and ``block_friction`` (0.1-2.0, default 0.9).
+    ``block_mass`` (kg, 0.05-2.0, default 0.5) and ``block_friction`` (0.1-2.0, default 0.9);
+    ``evaluate_on_step=False`` skips the success test inside ``step`` (see ``get_info``).
     """
 
     SUPPORTED_ROBOTS = [AGENT_UID]
@@ -420,6 +426,7 @@ class ObstacleTowerEnv(BaseEnv):
         num_distractors: int = 0,
         block_mass: float = 0.5,
         block_friction: float = 0.9,
+        evaluate_on_step: bool = True,
         **kwargs: Any,
     ) -> None:
         _check_range("num_obstacles", num_obstacles, VALID_NUM_OBSTACLES, integer=True)
@@ -437,6 +444,7 @@ class ObstacleTowerEnv(BaseEnv):
         self.block_mass = float(block_mass)
         self.block_friction = float(block_friction)
         self.block_names = block_names_for(self.num_obstacles, self.num_distractors)
+        self.evaluate_on_step = bool(evaluate_on_step)
         super().__init__(*args, robot_uids=robot_uids, control_mode=CONTROL_MODE, **kwargs)
         self.state_layout = self._compute_state_layout()
         self.state_dim = self.state_layout["controller_target"].stop
@@ -448,6 +456,9 @@ class ObstacleTowerEnv(BaseEnv):
         return SimConfig(
             sim_freq=100,
             control_freq=20,
+            # no sleeping: a body's wake counter is PhysX state outside get_state(), so with sleeping on,
+            # a block could fall asleep at different times after the same restore (measured)
+            scene_config=SceneConfig(sleep_threshold=0.0),
             gpu_memory_config=GPUMemoryConfig(
                 max_rigid_contact_count=max(2**19, n * 1024),
                 max_rigid_patch_count=max(2**18, n * 512),
@@ -504,7 +515,7 @@ class ObstacleTowerEnv(BaseEnv):
         for name, value in raw["actors"].items():
             layout[name] = slice(start, start + value.shape[-1])
             start += value.shape[-1]
-        for name, value in raw["articulations"].items():
+        for value in raw["articulations"].values():
             layout["robot"] = slice(start, start + value.shape[-1])
             start += value.shape[-1]
         layout["controller_target"] = slice(start, start + 7)
@@ -542,16 +553,51 @@ class ObstacleTowerEnv(BaseEnv):
         """The complete state, float64 numpy (num_envs, state_dim); see the module docstring."""
         return self.get_state_tensor().detach().cpu().numpy().astype(np.float64)
 
-    def set_state(self, state: Any, env_idx: torch.Tensor | None = None) -> None:
-        """Restore states (len(env_idx) or num_envs rows) including the arm controller's target."""
+    def set_state(self, state: Any, env_idx: torch.Tensor | None = None, canonical: bool | None = None) -> None:
+        """Restore states (len(env_idx) or num_envs rows) including the arm controller's target.
+
+        ``canonical`` (default: on the CPU sim when nothing renders) first gives PhysX a clean slate (see
+        ``_fresh_physx_system``), which makes stepping from the restored state independent of the env's
+        history, bit for bit. It is off on the GPU sim (all envs share one PhysX system there)."""
         state = common.to_tensor(state, device=self.device).to(torch.float32)
         if state.ndim == 1:
             state = state[None]
         if state.shape[1] != self.state_dim:
             raise ValueError(f"state has {state.shape[1]} columns, expected {self.state_dim}")
+        if canonical is None:
+            canonical = not self.gpu_sim_enabled and not self.scene.can_render()
         sim = state[:, : self.state_layout["controller_target"].start]
+        if canonical:
+            if self.gpu_sim_enabled:
+                raise ValueError("canonical restores need the CPU sim")
+            self._fresh_physx_system()
+            BaseEnv.set_state(self, sim, env_idx)
+            self.scene.step()  # PhysX warm-up: its first step after creation differs from later ones
         BaseEnv.set_state(self, sim, env_idx)
         self._set_controller_target(state[:, self.state_layout["controller_target"]], env_idx)
+
+    def _fresh_physx_system(self) -> None:
+        """Move every entity, in creation order, into a newly created PhysX CPU system (about 0.5 ms).
+
+        PhysX keeps state that ``get_state`` cannot see: contact pairs with their caches and the order in
+        which its solver visits them (set by the history of pair creation and removal). Restoring only
+        poses and velocities therefore gives trajectories that depend, by up to ~1e-4 m, on what the env
+        did before (measured: 33 of 48 restores differed). A fresh system has no such history; with
+        sleeping disabled (see ``_default_sim_config``) the next steps are a function of the state alone
+        (measured: 0 of 48 differed, across envs and histories)."""
+        old = self.scene.sub_scenes[0]
+        entities = list(old.entities)
+        timestep = self.scene.px.timestep
+        self._set_scene_config()  # the global PhysX config that new systems are created with
+        px = physx.PhysxCpuSystem()
+        scene = sapien.Scene([px])
+        for entity in entities:
+            entity.remove_from_scene()
+        for entity in entities:
+            scene.add_entity(entity)
+        px.timestep = timestep
+        self.scene.sub_scenes[0] = scene
+        self.scene.px = px
 
     def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None) -> None:
         super().set_state_dict(state, env_idx)
@@ -569,6 +615,14 @@ class ObstacleTowerEnv(BaseEnv):
             arm._target_qpos = new
 
     # ---- success ----------------------------------------------------------------------------------------
+    def get_info(self) -> dict:
+        """ManiSkill's per-step info; with ``evaluate_on_step=False`` (planning and RL through
+        ``ObstacleTowerSystem``, which perceive the state themselves) the success test is skipped, so
+        ``step`` reports ``terminated = False`` and callers ask ``evaluate()`` when they need it."""
+        if self.evaluate_on_step:
+            return super().get_info()
+        return {"elapsed_steps": self.elapsed_steps if not self.gpu_sim_enabled else self._elapsed_steps.clone()}
+
     def evaluate(self) -> dict:
         """Success as a pure function of the state vector (the system's predicates read the same view)."""
         view = parse_state(self.get_state_tensor(), len(self.block_names))

@@ -31,33 +31,24 @@ Q_UPPER = (2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973)
 Q_REST = (0.0, math.pi / 8, 0.0, -math.pi * 5 / 8, 0.0, math.pi * 3 / 4, math.pi / 4)
 
 
-def _origin_matrices(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-    """(7, 4, 4) fixed parent->joint transforms."""
-    mats = torch.zeros(7, 4, 4, dtype=dtype, device=device)
-    for i, (x, y, z, roll) in enumerate(_JOINT_ORIGINS):
-        c, s = math.cos(roll), math.sin(roll)
-        mats[i] = torch.tensor(
-            [[1.0, 0.0, 0.0, x], [0.0, c, -s, y], [0.0, s, c, z], [0.0, 0.0, 0.0, 1.0]], dtype=dtype
-        )
-    return mats
+def _roll_matrix(roll: float) -> list[list[float]]:
+    c, s = math.cos(roll), math.sin(roll)
+    return [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
 
 
-def _tcp_offset(dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-    c, s = math.cos(HAND_YAW), math.sin(HAND_YAW)
-    return torch.tensor(
-        [[c, -s, 0.0, 0.0], [s, c, 0.0, 0.0], [0.0, 0.0, 1.0, FLANGE_TO_TCP_Z], [0.0, 0.0, 0.0, 1.0]],
-        dtype=dtype,
-        device=device,
-    )
+_CACHE: dict[tuple[torch.dtype, torch.device], tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]] = {}
 
 
-_CACHE: dict[tuple[torch.dtype, torch.device], tuple[torch.Tensor, torch.Tensor]] = {}
-
-
-def _constants(dtype: torch.dtype, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+def _constants(dtype: torch.dtype, device: torch.device) -> tuple[torch.Tensor, ...]:
+    """Joint origin rotations (7, 3, 3) and translations (7, 3), TCP offset rotation (3, 3) and translation (3,)."""
     key = (dtype, device)
     if key not in _CACHE:
-        _CACHE[key] = (_origin_matrices(dtype, device), _tcp_offset(dtype, device))
+        rots = torch.tensor([_roll_matrix(o[3]) for o in _JOINT_ORIGINS], dtype=dtype, device=device)
+        trans = torch.tensor([o[:3] for o in _JOINT_ORIGINS], dtype=dtype, device=device)
+        c, s = math.cos(HAND_YAW), math.sin(HAND_YAW)
+        tcp_rot = torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=dtype, device=device)
+        tcp_trans = torch.tensor([0.0, 0.0, FLANGE_TO_TCP_Z], dtype=dtype, device=device)
+        _CACHE[key] = (rots, trans, tcp_rot, tcp_trans)
     return _CACHE[key]
 
 
@@ -67,22 +58,24 @@ def forward_kinematics(q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, tor
     Returns ``(tcp_pos (B, 3), tcp_rot (B, 3, 3), joint_pos (B, 7, 3), joint_axis (B, 7, 3))``; the
     last two (each joint's origin and rotation axis) give the geometric Jacobian.
     """
-    origins, tcp = _constants(q.dtype, q.device)
+    rots, trans, tcp_rot, tcp_trans = _constants(q.dtype, q.device)
     batch = q.shape[0]
     c, s = torch.cos(q), torch.sin(q)
-    frame = torch.eye(4, dtype=q.dtype, device=q.device).expand(batch, 4, 4)
+    zero, one = torch.zeros_like(c), torch.ones_like(c)
+    # (B, 7, 3, 3) rotations about z by each joint angle
+    rz = torch.stack([c, -s, zero, s, c, zero, zero, zero, one], dim=-1).reshape(batch, 7, 3, 3)
+    rot = torch.eye(3, dtype=q.dtype, device=q.device).expand(batch, 3, 3)
+    pos = torch.zeros(batch, 3, dtype=q.dtype, device=q.device)
     joint_pos, joint_axis = [], []
     for i in range(7):
-        frame = frame @ origins[i]
-        joint_pos.append(frame[:, :3, 3])
-        joint_axis.append(frame[:, :3, 2])
-        rz = torch.zeros(batch, 4, 4, dtype=q.dtype, device=q.device)
-        rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1] = c[:, i], -s[:, i], s[:, i], c[:, i]
-        rz[:, 2, 2] = 1.0
-        rz[:, 3, 3] = 1.0
-        frame = frame @ rz
-    frame = frame @ tcp
-    return frame[:, :3, 3], frame[:, :3, :3], torch.stack(joint_pos, 1), torch.stack(joint_axis, 1)
+        pos = pos + rot @ trans[i]
+        rot = rot @ rots[i]
+        joint_pos.append(pos)
+        joint_axis.append(rot[:, :, 2])
+        rot = rot @ rz[:, i]
+    pos = pos + rot @ tcp_trans
+    rot = rot @ tcp_rot
+    return pos, rot, torch.stack(joint_pos, 1), torch.stack(joint_axis, 1)
 
 
 def jacobian(tcp_pos: torch.Tensor, joint_pos: torch.Tensor, joint_axis: torch.Tensor) -> torch.Tensor:
@@ -122,13 +115,15 @@ def dls_step(
     rot_weight: float = 0.5,
     null_gain: float = 0.1,
     q_rest: torch.Tensor | None = None,
+    fk: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """One damped-least-squares step from ``q`` (B, 7) towards a TCP pose (base frame).
 
     The secondary task pulls the arm towards ``q_rest`` in the Jacobian's null space, which keeps the
-    redundant elbow away from joint limits. Returns ``(dq, position error (B, 3), rotation error (B, 3))``.
+    redundant elbow away from joint limits. ``fk`` may pass ``forward_kinematics(q)`` if already computed.
+    Returns ``(dq, position error (B, 3), rotation error (B, 3))``.
     """
-    pos, rot, jpos, jaxis = forward_kinematics(q)
+    pos, rot, jpos, jaxis = fk if fk is not None else forward_kinematics(q)
     jac = jacobian(pos, jpos, jaxis)
     err_p = pos_des - pos
     err_r = rotation_error(rot, rot_des)
@@ -139,8 +134,13 @@ def dls_step(
     pinv = jw.transpose(1, 2) @ torch.linalg.inv(jjt)  # (B, 7, 6)
     dq = (pinv @ err[:, :, None])[:, :, 0]
     if null_gain > 0.0:
+        # project the posture pull with an (almost) undamped pseudo-inverse: with the damped one, I - J+ J
+        # leaks into the task space and leaves a steady TCP error of several millimetres
         rest = q_rest if q_rest is not None else torch.tensor(Q_REST, dtype=q.dtype, device=q.device)[None]
-        null = torch.eye(7, dtype=q.dtype, device=q.device) - pinv @ jw
+        exact = jw.transpose(1, 2) @ torch.linalg.inv(
+            jw @ jw.transpose(1, 2) + 1e-6 * torch.eye(6, dtype=q.dtype, device=q.device)
+        )
+        null = torch.eye(7, dtype=q.dtype, device=q.device) - exact @ jw
         dq = dq + null_gain * (null @ (rest - q)[:, :, None])[:, :, 0]
     return dq, err_p, err_r
 

@@ -1,0 +1,404 @@
+"""Shared machinery of the learning baselines: the full-task MDP, episode recording, model storage and
+learning curves.
+
+Every baseline programs against :class:`~slap_bench.abstractions.system.System` only (``make_env``,
+``reset``, ``perceive``, ``evaluate``, the atom table and the ground operators), so a new environment plugs
+in by providing its ``System``. Networks act in ``[-1, 1]^d`` and :func:`~slap_bench.shortcuts.mdp.scale_action`
+maps that to the env's one action box, as for SLAP's shortcut policies and the skills.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import random
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, is_dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from slap_bench.abstractions.structs import Object, ObjectCentricState
+from slap_bench.abstractions.system import SlapEnv, System
+from slap_bench.harness.video import VideoRecorder
+from slap_bench.io import CorruptFileError, atomic_write_bytes, atomic_write_json, sha256_bytes, sha256_file
+from slap_bench.planning.planner import Episode, Segment
+from slap_bench.shortcuts.mdp import scale_action
+
+MODEL_FORMAT_VERSION = 1
+
+
+# ---- observations and actions -----------------------------------------------------------------------
+def feature_objects(system: System) -> list[Object]:
+    """Objects whose features the full-task policies observe: every object with features, in the
+    system's fixed object order (fixed surfaces have none)."""
+    return [o for o in system.objects if system.feature_dim(o.type) > 0]
+
+
+def task_observation(state: ObjectCentricState, objects: Sequence[Object]) -> np.ndarray:
+    """Object-centric observation of env 0: all objects' features concatenated, float32 ``(obs_dim,)``."""
+    return state.projection(objects)[0]
+
+
+def hold_action(system: System) -> np.ndarray:
+    """The env action of a no-op: the centre of the action box (zero deltas, grip unchanged in 2-D)."""
+    return scale_action(system, np.zeros(system.action_space.shape[0]))
+
+
+def env_success(env: SlapEnv) -> bool:
+    return bool(np.asarray(env.evaluate()["success"]).reshape(-1)[0])
+
+
+def seed_everything(seed: int) -> None:
+    """Seed Python, numpy and torch; one torch thread (CPU determinism, and polite on a shared machine)."""
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+    torch.set_num_threads(1)
+
+
+# ---- the full-task MDP ------------------------------------------------------------------------------
+class TaskEnv(gym.Env):
+    """The full task as a single-env gymnasium MDP (SB3-compatible): reset to a training task (drawn with
+    the env's seeded generator, or ``options["task_seed"]``), observe all objects' features, act in
+    ``[-1, 1]^d``, reward −1 per step, terminate on the env's success, truncate at ``max_steps``."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, system_factory: Callable[[], System], task_seeds: Sequence[int], max_steps: int | None = None):
+        self.system = system_factory()
+        self.env = self.system.make_env(1)
+        self.task_seeds = [int(s) for s in task_seeds]
+        self.objects = feature_objects(self.system)
+        self.max_steps = int(max_steps or self.system.max_episode_steps)
+        dim = sum(self.system.feature_dim(o.type) for o in self.objects)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.system.action_space.shape[0],), dtype=np.float32)
+        self._t = 0
+        self.env_steps = 0
+
+    def _reset_task(self, options: dict[str, Any] | None) -> ObjectCentricState:
+        if options and "task_seed" in options:
+            task = int(options["task_seed"])
+        else:
+            task = self.task_seeds[int(self.np_random.integers(len(self.task_seeds)))]
+        self.system.reset(self.env, task)
+        self._t = 0
+        return self.system.perceive(self.env)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        return task_observation(self._reset_task(options), self.objects), {}
+
+    def reset_state(self, seed: int | None = None) -> ObjectCentricState:
+        """Reset to a training task (for hand-written training loops); returns the object-centric state."""
+        gym.Env.reset(self, seed=seed)
+        return self._reset_task(None)
+
+    @property
+    def out_of_time(self) -> bool:
+        return self._t >= self.max_steps
+
+    def skill_step(self, env_action: np.ndarray, label: str) -> tuple[ObjectCentricState, bool, bool]:
+        """The ``StepFn`` of :func:`slap_bench.baselines.hierarchy.run_skill` in training."""
+        state, success = self.step_env(env_action)
+        return state, success, self.out_of_time
+
+    def step_env(self, env_action: np.ndarray) -> tuple[ObjectCentricState, bool]:
+        """One env step with an env-space action; returns the new state and the task's success."""
+        self.env.step(np.asarray(env_action, dtype=np.float32)[None])
+        self._t += 1
+        self.env_steps += 1
+        return self.system.perceive(self.env), env_success(self.env)
+
+    def step(self, action: np.ndarray):
+        state, success = self.step_env(scale_action(self.system, action))
+        truncated = self._t >= self.max_steps and not success
+        info = {"is_success": success, "env_steps": 1, "episode_env_steps": self._t}
+        return task_observation(state, self.objects), -1.0, success, truncated, info
+
+
+# ---- evaluation episodes ----------------------------------------------------------------------------
+class EpisodeRunner:
+    """Runs one evaluation episode of a non-planning method in a real env and records it exactly like the
+    planner does: every env action (float32, env space), env steps per segment (a run of one label),
+    success from ``env.evaluate()``, ``plan_length`` = executed steps, or ``max_episode_steps`` on failure.
+    """
+
+    def __init__(self, system: System, env: SlapEnv, task_seed: int, recorder: VideoRecorder | None = None):
+        self.system = system
+        self.env = env
+        self.task_seed = task_seed
+        self.recorder = recorder
+        self.limit = system.max_episode_steps
+        system.reset(env, task_seed)
+        if recorder is not None:
+            recorder.capture(env, "start")
+        self.state = system.perceive(env)
+        self.actions: list[np.ndarray] = []
+        self.segments: list[Segment] = []
+        self.success = env_success(env)
+        self.decision_time_s = 0.0
+        self._open = False  # the last segment still takes steps of the same label
+
+    @property
+    def steps(self) -> int:
+        return len(self.actions)
+
+    @property
+    def done(self) -> bool:
+        return self.success or self.steps >= self.limit
+
+    def step(self, env_action: np.ndarray, label: str, is_shortcut: bool = False,
+             shortcut_id: str | None = None) -> ObjectCentricState:
+        action = np.asarray(env_action, dtype=np.float32).reshape(-1)
+        self.actions.append(action)
+        self.env.step(action[None])
+        self.state = self.system.perceive(self.env)
+        self.success = env_success(self.env)
+        if self.recorder is not None:
+            self.recorder.capture(self.env, label)
+        last = self.segments[-1] if self.segments else None
+        if self._open and last is not None and last.label == label and last.shortcut_id == shortcut_id:
+            last.steps += 1
+            last.planned_steps = last.steps
+        else:
+            self.segments.append(Segment(label, is_shortcut, shortcut_id, 1, 1, False))
+            self._open = True
+        return self.state
+
+    def end_segment(self, reached: bool) -> None:
+        """Close the current segment (one skill or option call), recording whether it reached its target."""
+        if self._open and self.segments:
+            self.segments[-1].reached = reached
+        self._open = False
+
+    def finish(self, failure: str | None = None) -> Episode:
+        if self._open and self.segments:
+            self.end_segment(self.success)
+        if self.success:
+            failure = None
+        elif failure is None:
+            failure = "episode step limit reached" if self.steps >= self.limit else "policy stopped"
+        return Episode(
+            self.task_seed, self.success, self.steps if self.success else self.limit, self.steps,
+            self.decision_time_s, 0, 0, self.segments, self.actions, failure=failure,
+        )
+
+
+def evaluate_episodes(
+    system: System,
+    task_seeds: list[int],
+    label: str,
+    run: Callable[[EpisodeRunner], None],
+    video_dir: Path | None = None,
+    num_videos: int = 0,
+) -> list[Episode]:
+    """One episode per task seed; ``run(runner)`` acts until ``runner.done`` (or gives up)."""
+    episodes = []
+    for i, seed in enumerate(task_seeds):
+        record = video_dir is not None and i < num_videos
+        env = system.make_env(1, render=record)
+        recorder = VideoRecorder(video_dir / f"{label}_task{seed}.mp4") if record else None
+        runner = EpisodeRunner(system, env, seed, recorder)
+        run(runner)
+        episodes.append(runner.finish())
+        if recorder is not None:
+            recorder.save()
+    return episodes
+
+
+def replay_actions(system: System, task_seed: int, actions: np.ndarray) -> tuple[bool, int]:
+    """Replay recorded env actions from the task's reset: (success at the end, steps replayed)."""
+    env = system.make_env(1)
+    system.reset(env, task_seed)
+    for a in actions:
+        env.step(np.asarray(a, dtype=np.float32)[None])
+    return env_success(env), len(actions)
+
+
+# ---- configs, fingerprints and the model store ------------------------------------------------------
+def plain(obj: Any) -> Any:
+    """JSON-ready copy of a (nested) dataclass config."""
+    if is_dataclass(obj) and not isinstance(obj, type):
+        return {k: plain(v) for k, v in asdict(obj).items()}
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    return obj
+
+
+def fingerprint(**parts: Any) -> str:
+    return hashlib.sha1(json.dumps(plain(parts), sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def state_dict_bytes(module: torch.nn.Module | dict[str, torch.Tensor]) -> bytes:
+    state = module.state_dict() if isinstance(module, torch.nn.Module) else module
+    buffer = io.BytesIO()
+    torch.save({k: v.detach().cpu().clone() for k, v in state.items()}, buffer)
+    return buffer.getvalue()
+
+
+@dataclass
+class ModelStore:
+    """A baseline's trained model under ``root`` (``OUT/<env>/<method>/<preset>/seed<S>/model``)::
+
+        manifest.json   format version, method, settings fingerprint, status, sha256 of every file, report
+        *.pt            torch state_dicts (loaded with ``weights_only=True``; nothing is ever unpickled)
+
+    Every file is written atomically and the manifest last, so a killed run leaves either a finished
+    model or none. A manifest made with other settings is refused (``FileExistsError``); a file that does
+    not match its recorded hash raises :class:`CorruptFileError`.
+    """
+
+    root: Path
+    method: str
+    fingerprint: str
+    manifest: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def manifest_path(self) -> Path:
+        return self.root / "manifest.json"
+
+    def finished(self) -> bool:
+        if not self.manifest_path.exists():
+            return False
+        try:
+            data = json.loads(self.manifest_path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise CorruptFileError(f"{self.manifest_path} is not valid JSON ({exc}); delete {self.root} to retrain") from None
+        if data.get("version") != MODEL_FORMAT_VERSION or data.get("method") != self.method:
+            raise CorruptFileError(f"{self.manifest_path} is not a {self.method} model manifest; delete {self.root}")
+        if data.get("fingerprint") != self.fingerprint:
+            raise FileExistsError(
+                f"{self.root} holds a {self.method} model made with other settings (preset, seed or training "
+                f"tasks); use another --out or delete {self.root}"
+            )
+        for name, digest in data["files"].items():
+            path = self.root / name
+            if not path.exists() or sha256_file(path) != digest:
+                raise CorruptFileError(
+                    f"checkpoint {path} is missing or does not match the sha256 in {self.manifest_path}; "
+                    f"delete {self.root} to retrain"
+                )
+        self.manifest = data
+        return data.get("status") == "done"
+
+    def save(self, tensors: dict[str, torch.nn.Module | dict[str, torch.Tensor]], report: dict[str, Any],
+             meta: dict[str, Any] | None = None) -> None:
+        files = {}
+        for name, module in tensors.items():
+            raw = state_dict_bytes(module)
+            atomic_write_bytes(self.root / name, raw)
+            files[name] = sha256_bytes(raw)
+        self.manifest = {"version": MODEL_FORMAT_VERSION, "method": self.method, "fingerprint": self.fingerprint,
+                         "status": "done", "files": files, "meta": meta or {}, "report": report}
+        atomic_write_json(self.manifest_path, self.manifest)
+
+    def load_state(self, name: str) -> dict[str, torch.Tensor]:
+        path = self.root / name
+        try:
+            return torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as exc:
+            raise CorruptFileError(f"cannot load checkpoint {path}: {exc}") from None
+
+
+# ---- learning curves --------------------------------------------------------------------------------
+CURVE_FIELDS = ("env_steps", "episodes", "success_rate", "plan_length_mean", "wall_clock_s")
+
+
+class CurveLogger:
+    """Success rate and plan length of training episodes vs env steps, one row per ``every`` env steps
+    (episodes finished since the previous row; a failed episode counts ``fail_length`` steps), written to
+    ``curves.csv`` (atomically rewritten) and, when TensorBoard is installed, to ``tensorboard/``.
+    :meth:`plot` draws ``curves.png`` with matplotlib."""
+
+    def __init__(self, out_dir: Path, every: int, fail_length: int, title: str = "") -> None:
+        self.out_dir = out_dir
+        self.every = max(1, int(every))
+        self.fail_length = fail_length
+        self.title = title
+        self.rows: list[dict[str, float]] = []
+        self._pending: list[tuple[bool, int]] = []
+        self._episodes = 0
+        self._next = self.every
+        self._started = time.perf_counter()
+        self._tb = None
+        try:  # optional: only if tensorboard is installed (not a dependency)
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._tb = SummaryWriter(str(out_dir / "tensorboard"))
+        except Exception:
+            self._tb = None
+
+    def episode(self, success: bool, length: int) -> None:
+        self._pending.append((bool(success), int(length) if success else self.fail_length))
+        self._episodes += 1
+
+    def steps(self, env_steps: int, final: bool = False) -> None:
+        if env_steps < self._next and not (final and self._pending):
+            return
+        while self._next <= env_steps:
+            self._next += self.every
+        ok = [s for s, _ in self._pending]
+        row = {
+            "env_steps": int(env_steps),
+            "episodes": self._episodes,
+            "success_rate": float(np.mean(ok)) if ok else float("nan"),
+            "plan_length_mean": float(np.mean([n for _, n in self._pending])) if ok else float("nan"),
+            "wall_clock_s": round(time.perf_counter() - self._started, 2),
+        }
+        self._pending = []
+        self.rows.append(row)
+        self._write()
+        if self._tb is not None and ok:
+            self._tb.add_scalar("train/success_rate", row["success_rate"], env_steps)
+            self._tb.add_scalar("train/plan_length", row["plan_length_mean"], env_steps)
+
+    def _write(self) -> None:
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=CURVE_FIELDS)
+        writer.writeheader()
+        writer.writerows(self.rows)
+        atomic_write_bytes(self.out_dir / "curves.csv", buffer.getvalue().encode())
+
+    def close(self, env_steps: int) -> None:
+        self.steps(env_steps, final=True)
+        if self._tb is not None:
+            self._tb.close()
+        self.plot()
+
+    def plot(self) -> Path | None:
+        if not self.rows:
+            return None
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        x = [r["env_steps"] for r in self.rows]
+        fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+        axes[0].plot(x, [r["success_rate"] for r in self.rows], marker=".")
+        axes[0].set_ylim(-0.05, 1.05)
+        axes[0].set_ylabel("training success rate")
+        axes[1].plot(x, [r["plan_length_mean"] for r in self.rows], marker=".")
+        axes[1].set_ylabel("plan length (env steps)")
+        for ax in axes:
+            ax.set_xlabel("env steps")
+            ax.grid(alpha=0.3)
+        if self.title:
+            fig.suptitle(self.title)
+        fig.tight_layout()
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=100)
+        plt.close(fig)
+        path = self.out_dir / "curves.png"
+        atomic_write_bytes(path, buffer.getvalue())
+        return path

@@ -1,0 +1,157 @@
+"""Presets of the learning baselines, per method and env: ``smoke`` (CI-sized), ``default`` (what fits a
+few hours on a 2-core CPU) and ``paper`` (the paper's values, appendix "Baselines Details").
+
+A :class:`BaselinePreset` is a harness :class:`~slap_bench.harness.presets.Preset` (so ``run.py`` and the
+results files treat it like SLAP's) plus the method's own config. Its ``slap`` field is SLAP's preset of the
+same name: the planner, the shortcut data (candidates, pruning) and the shortcut horizon that the
+planner-based baselines (Abstract Subgoals, Abstract HER) and SOL share with SLAP.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from slap_bench.baselines.common import plain
+from slap_bench.harness.presets import PRESETS, Preset
+
+
+@dataclass(frozen=True)
+class BaselinePreset(Preset):
+    method: str = ""
+    config: Any = None
+    uses_shortcut_data: bool = False
+
+    def record(self) -> dict[str, Any]:
+        """What the results file records as the method's config (verbatim)."""
+        out: dict[str, Any] = {"num_train_tasks": self.num_train_tasks, "method": self.method,
+                               "baseline": plain(self.config)}
+        if self.uses_shortcut_data:
+            slap = plain(self.slap)
+            out["slap"] = {k: slap[k] for k in ("planner", "pruning", "shortcut_horizon", "max_shortcuts",
+                                                  "train_useless", "substitution", "shortcut_attempts")}
+        return out
+
+
+def _obstacle2d() -> dict[str, dict[str, BaselinePreset]]:
+    from slap_bench.baselines.abstract_goals import AbstractHERConfig, AbstractSubgoalsConfig
+    from slap_bench.baselines.hrl import HRLConfig, HRLMaskedConfig, MaskedPPOConfig
+    from slap_bench.baselines.ppo import PPOBaselineConfig
+    from slap_bench.baselines.sac_her import SACHERConfig
+    from slap_bench.baselines.sb3_utils import SB3PPOConfig, SB3SACConfig
+    from slap_bench.baselines.sol import SOLConfig
+
+    slap = PRESETS["obstacle2d"]
+
+    def preset(method: str, name: str, description: str, config: Any, num_train_tasks: int,
+               shortcut_data: bool = False) -> BaselinePreset:
+        return BaselinePreset(name, description, slap[name].slap, num_train_tasks, method, config, shortcut_data)
+
+    out: dict[str, dict[str, BaselinePreset]] = {}
+    out["ppo"] = {
+        "smoke": preset("ppo", "smoke", "CI-sized: 3k env steps, 1 env (DummyVecEnv), rollout 100, batch 50, 2 epochs",
+                        PPOBaselineConfig(SB3PPOConfig(3_000, n_envs=1, n_steps=100, batch_size=50, n_epochs=2,
+                                                       log_every=1_000)), 2),
+        "default": preset("ppo", "default", "2e5 env steps (~15 min here), 2 envs (SubprocVecEnv), paper PPO settings "
+                          "otherwise", PPOBaselineConfig(SB3PPOConfig(200_000, n_envs=2)), 100),
+        "paper": preset("ppo", "paper", "Paper values: 1e6 env steps, batch 16, lr 3e-4, 10 epochs, gamma 0.99, entropy 0.05, "
+                        "64-64 tanh, rollout = episode length (100) x 4 envs (SubprocVecEnv), trained on the 100 train-split "
+                        "tasks. Measured ~280 env steps/s (1 env, loaded 2-core CPU): 1e6 fits here (~1 h)", PPOBaselineConfig(SB3PPOConfig(1_000_000, n_envs=4)), 100),
+    }
+    out["sac_her"] = {
+        "smoke": preset("sac_her", "smoke", "CI-sized: 1k env steps, 200 random steps first, buffer 10k, batch 32",
+                        SACHERConfig(SB3SACConfig(1_000, buffer_size=10_000, batch_size=32, learning_starts=200,
+                                                  log_every=500)), 2),
+        "default": preset("sac_her", "default", "2e5 env steps (~45 min here), 10k random steps first, paper SAC+HER "
+                          "settings otherwise", SACHERConfig(SB3SACConfig(200_000, learning_starts=10_000)), 100),
+        "paper": preset("sac_her", "paper", "Paper values: 1e6 env steps, lr 3e-4, buffer 1e6, batch 16, tau 0.005, "
+                        "256-256, HER future with 4 sampled goals (ratio 0.8), exploration phase 1000 episodes "
+                        "(1e5 random steps; the reference code uses 1000 steps), goal radius 0.01, 100 train-split tasks. "
+                        "Measured ~75 env steps/s (one gradient step per env step): 1e6 takes ~3.5 h here",
+                        SACHERConfig(SB3SACConfig(1_000_000, learning_starts=100_000)), 100),
+    }
+    out["hrl"] = {
+        "smoke": preset("hrl", "smoke", "CI-sized: 3k env steps, 1 env, rollout 64 decisions, batch 32, 2 epochs, skills <= 50 steps",
+                        HRLConfig(SB3PPOConfig(3_000, n_envs=1, n_steps=64, batch_size=32, n_epochs=2, log_every=1_000)), 2),
+        "default": preset("hrl", "default", "2e5 env steps, 2 envs (SubprocVecEnv), paper PPO settings otherwise, skills <= 50 steps",
+                          HRLConfig(SB3PPOConfig(200_000, n_envs=2)), 100),
+        "paper": preset("hrl", "paper", "Paper values: 1e6 env steps, PPO batch 16, lr 3e-4, 10 epochs, gamma 0.99, entropy 0.05, "
+                        "64-64 tanh, rollout 100 decisions x 4 envs (SubprocVecEnv), activation threshold 0.5, skills run "
+                        "<= 50 steps (the planner's T_eval; the reference caps 2-D skills at 20), 100 train-split tasks. "
+                        "Measured ~265 env steps/s (1 env): 1e6 fits here (~1 h)",
+                        HRLConfig(SB3PPOConfig(1_000_000, n_envs=4)), 100),
+    }
+    out["hrl_masked"] = {
+        "smoke": preset("hrl_masked", "smoke", "CI-sized: 3k env steps, rollout 128 decisions, batch 64, 2 epochs",
+                        HRLMaskedConfig(MaskedPPOConfig(3_000, n_steps=128, batch_size=64, n_epochs=2, log_every=1_000)), 2),
+        "default": preset("hrl_masked", "default", "2e5 env steps, rollout 512 decisions, batch 64, entropy 0.05",
+                          HRLMaskedConfig(MaskedPPOConfig(200_000)), 100),
+        "paper": preset("hrl_masked", "paper", "HRL's paper budget and PPO values (1e6 env steps, batch 16, lr 3e-4, 10 epochs, "
+                        "gamma 0.99, entropy 0.05, 64-64 tanh), rollout 512 decisions, skills <= 50 steps. Measured ~600 env "
+                        "steps/s: 1e6 takes ~30 min here",
+                        HRLMaskedConfig(MaskedPPOConfig(1_000_000, batch_size=16)), 100),
+    }
+    out["sol"] = {
+        "smoke": preset("sol", "smoke", "CI-sized: SLAP smoke shortcut data (2 tasks), 3 options, 3k env steps, 256 samples "
+                        "per update, batch 64, 2 epochs", SOLConfig(3_000, n_steps=256, batch_size=64, n_epochs=2,
+                                                                    max_options=3, log_every=1_000),
+                        slap["smoke"].num_train_tasks, shortcut_data=True),
+        "default": preset("sol", "default", "SLAP default shortcut data (40 tasks), 2e6 env steps (~2 h here), paper "
+                          "SOL settings otherwise", SOLConfig(2_000_000), slap["default"].num_train_tasks,
+                          shortcut_data=True),
+        "paper": preset("sol", "paper", "Paper values: 5e7 env steps (does not fit here: measured ~290 env steps/s, so "
+                        "~45 h; a few hours buy 2-3e6), PPO lr 3e-4, "
+                        "gamma 0.995, GAE 0.98, controller entropy 0.01, skills and options <= 100 steps, training "
+                        "episodes 2x the env limit, no controller penalty, SLAP paper shortcut data (10 tasks)",
+                        SOLConfig(50_000_000), slap["paper"].num_train_tasks, shortcut_data=True),
+    }
+    out["abstract_subgoals"] = {
+        "smoke": preset("abstract_subgoals", "smoke", "CI-sized: SLAP smoke shortcut data, 3 shortcuts x 1k PPO steps, 1 env, "
+                        "rollout 128, batch 64, 2 epochs, entropy 0.01",
+                        AbstractSubgoalsConfig(SB3PPOConfig(3_000, n_steps=128, batch_size=64, n_epochs=2, ent_coef=0.01,
+                                                            log_every=1_000), steps_per_shortcut=1_000, max_shortcuts=3),
+                        slap["smoke"].num_train_tasks, shortcut_data=True),
+        "default": preset("abstract_subgoals", "default", "SLAP default shortcut data and PPO (rollout 64 x 2 envs, batch 64, "
+                          "entropy 0.01), 100k steps per shortcut, 500k in all (SLAP default's budget)",
+                          AbstractSubgoalsConfig(SB3PPOConfig(500_000, n_envs=2, n_steps=64, batch_size=64, ent_coef=0.01),
+                                                 steps_per_shortcut=100_000), slap["default"].num_train_tasks,
+                          shortcut_data=True),
+        "paper": preset("abstract_subgoals", "paper", "Paper values (SLAP's PPO): 10 tasks' shortcut data, 50k steps per "
+                        "shortcut (1000 episodes x 50), batch 16, lr 3e-4, entropy 0.01, 1 env, rollout 50. Measured ~170 env "
+                        "steps/s; Obstacle 2D has <= 25 candidates, so <= 1.25e6 steps, <= 2 h here",
+                        AbstractSubgoalsConfig(SB3PPOConfig(10**9, n_steps=50, batch_size=16, ent_coef=0.01),
+                                               steps_per_shortcut=50_000), slap["paper"].num_train_tasks,
+                        shortcut_data=True),
+    }
+    out["abstract_her"] = {
+        "smoke": preset("abstract_her", "smoke", "CI-sized: SLAP smoke shortcut data, 3 shortcuts x 300 SAC steps, buffer "
+                        "1000, 19 relabelled goals per real one (ratio 0.95), batch 32, 100 random steps first",
+                        AbstractHERConfig(SB3SACConfig(1_000, buffer_size=1_000, batch_size=32, learning_starts=100,
+                                                       n_sampled_goal=19, log_every=300), steps_per_shortcut=300,
+                                          max_shortcuts=3), slap["smoke"].num_train_tasks, shortcut_data=True),
+        "default": preset("abstract_her", "default", "SLAP default shortcut data, 100k steps per shortcut, 500k in all, "
+                          "paper Abstract HER settings otherwise",
+                          AbstractHERConfig(SB3SACConfig(500_000, buffer_size=1_000, learning_starts=100, n_sampled_goal=19),
+                                            steps_per_shortcut=100_000), slap["default"].num_train_tasks,
+                          shortcut_data=True),
+        "paper": preset("abstract_her", "paper", "Paper values: SAC+HER's (lr 3e-4, batch 16, tau 0.005, 256-256) with buffer "
+                        "1000 and relabelling ratio 0.95 (19 goals), 2 x 50 random steps first (reference), 50k steps per "
+                        "shortcut (as SLAP), 10 tasks' shortcut data. Measured ~77 env steps/s; <= 25 shortcuts x 50k "
+                        "= 1.25e6 steps, <= 4.5 h here",
+                        AbstractHERConfig(SB3SACConfig(10**9, buffer_size=1_000, learning_starts=100, n_sampled_goal=19),
+                                          steps_per_shortcut=50_000), slap["paper"].num_train_tasks, shortcut_data=True),
+    }
+    return out
+
+
+_BUILDERS = {"obstacle2d": _obstacle2d}
+_CACHE: dict[str, dict[str, dict[str, BaselinePreset]]] = {}
+
+
+def baseline_presets(method: str, env: str) -> dict[str, BaselinePreset]:
+    """The presets of ``method`` on ``env`` (empty if it has none there)."""
+    if env not in _BUILDERS:
+        return {}
+    if env not in _CACHE:
+        _CACHE[env] = _BUILDERS[env]()
+    return _CACHE[env].get(method, {})

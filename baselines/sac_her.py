@@ -1,0 +1,201 @@
+"""Pure RL (SAC+HER): SB3 SAC with a ``HerReplayBuffer`` ("future" relabelling) on the full task.
+
+The goal-conditioned MDP (:class:`HerTaskEnv`) is the full task (:class:`~slap_bench.baselines.common.TaskEnv`)
+with a GoalEnv-style dict observation: ``observation`` = every object's features, ``achieved_goal`` = the
+goal-relevant features (:class:`GoalSpec`: by default the positions of the objects named in the goal atoms
+other than the robot, i.e. the target block's ``(x, y)`` in Obstacle 2D), ``desired_goal`` = their values in
+a goal state (the target block on the region centre, on the floor). Reward: 0 when the achieved goal is
+within ``tolerance`` (0.01, the paper's) of the desired goal, else −1 (the vectorized ``compute_reward``
+that HER relabels with); the episode terminates on the env's own success (which also needs the gripper
+empty) and truncates at ``max_episode_steps``. Actions are the shared ``[-1, 1]^d`` box scaled to the env's.
+
+An environment can fix its goal features by defining ``System.her_goal() -> GoalSpec``; otherwise they are
+derived as above, with the desired values read from the final state of a Pure Planning solution of the
+first training task.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from slap_bench.abstractions.structs import ObjectCentricState
+from slap_bench.abstractions.system import System
+from slap_bench.baselines.base import BaselineMethod
+from slap_bench.baselines.common import (
+    CurveLogger,
+    EpisodeRunner,
+    ModelStore,
+    TaskEnv,
+    evaluate_episodes,
+    feature_objects,
+    seed_everything,
+    task_observation,
+)
+from slap_bench.baselines.ppo import mismatch_episodes, observation_dim
+from slap_bench.baselines.sb3_utils import SB3SACConfig, make_monitor, make_vec_env, train_summary
+from slap_bench.harness.method import RunContext
+from slap_bench.planning.planner import Episode
+from slap_bench.shortcuts.mdp import scale_action
+
+POSITION_FEATURES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class GoalSpec:
+    """Goal features: ``(object name, feature name)`` pairs, their desired values, and the success radius."""
+
+    features: tuple[tuple[str, str], ...]
+    desired: tuple[float, ...]
+    tolerance: float = 0.01
+
+    def achieved(self, state: ObjectCentricState) -> np.ndarray:
+        return np.array([float(state.get(state.object(o), f)[0]) for o, f in self.features], dtype=np.float32)
+
+
+def derive_goal_spec(system: System, task_seed: int, planner_config: Any, tolerance: float = 0.01) -> GoalSpec:
+    """``system.her_goal()`` if the system defines it; else the positions of the non-robot objects of the
+    goal atoms, with desired values from the goal state Pure Planning reaches on ``task_seed``."""
+    own = getattr(system, "her_goal", None)
+    if callable(own):
+        return own()
+    from slap_bench.planning.planner import AbstractPlanner
+
+    objects = sorted({o for atom in system.goal() for o in atom.objects
+                      if o.type != system.robot_type and system.feature_dim(o.type) > 0})
+    features = tuple((o.name, f) for o in objects for f in system.feature_names[o.type] if f in POSITION_FEATURES)
+    if not features:
+        raise ValueError(f"{system.name}: no positional goal features; define System.her_goal()")
+    env = system.make_env(1)
+    episode = AbstractPlanner(system, planner_config).solve(env, task_seed)
+    if not episode.success:
+        raise ValueError(f"{system.name}: Pure Planning did not solve task {task_seed}; define System.her_goal()")
+    spec = GoalSpec(features, (0.0,) * len(features), tolerance)
+    return GoalSpec(features, tuple(float(v) for v in spec.achieved(system.perceive(env))), tolerance)
+
+
+def goal_reward(achieved: np.ndarray, desired: np.ndarray, tolerance: float) -> np.ndarray:
+    """0 where ``||achieved - desired|| <= tolerance``, else −1; works on one goal or a batch ``(n, G)``."""
+    distance = np.linalg.norm(np.asarray(achieved, np.float64) - np.asarray(desired, np.float64), axis=-1)
+    return -(distance > tolerance).astype(np.float32)
+
+
+class HerTaskEnv(TaskEnv):
+    """The full task as a GoalEnv (dict observation, vectorized ``compute_reward``)."""
+
+    def __init__(self, system_factory: Any, task_seeds: list[int], goal: GoalSpec, max_steps: int | None = None):
+        super().__init__(system_factory, task_seeds, max_steps)
+        self.goal = goal
+        self.desired = np.asarray(goal.desired, dtype=np.float32)
+        flat = self.observation_space
+        g = gym.spaces.Box(-np.inf, np.inf, shape=(len(goal.features),), dtype=np.float32)
+        self.observation_space = gym.spaces.Dict({"observation": flat, "achieved_goal": g, "desired_goal": g})
+
+    def goal_obs(self, state: ObjectCentricState) -> dict[str, np.ndarray]:
+        return {"observation": task_observation(state, self.objects), "achieved_goal": self.goal.achieved(state),
+                "desired_goal": self.desired.copy()}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        gym.Env.reset(self, seed=seed)
+        return self.goal_obs(self._reset_task(options)), {}
+
+    def step(self, action: np.ndarray):
+        state, success = self.step_env(scale_action(self.system, action))
+        obs = self.goal_obs(state)
+        reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], {}))
+        truncated = self._t >= self.max_steps and not success
+        return obs, reward, success, truncated, {"is_success": success, "env_steps": 1, "episode_env_steps": self._t}
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        return goal_reward(achieved_goal, desired_goal, self.goal.tolerance)
+
+
+@dataclass(frozen=True)
+class SACHERConfig:
+    sac: SB3SACConfig
+    tolerance: float = 0.01
+    train_episode_steps: int | None = None
+
+
+def sac_policy(observation_space: gym.spaces.Dict, action_dim: int, net_arch: tuple[int, ...]):
+    from stable_baselines3.sac.policies import MultiInputPolicy
+
+    space = gym.spaces.Box(-1.0, 1.0, shape=(action_dim,), dtype=np.float32)
+    return MultiInputPolicy(observation_space, space, lr_schedule=lambda _: 0.0, net_arch=list(net_arch))
+
+
+def sac_model(vec: Any, cfg: SB3SACConfig, seed: int, replay_buffer_class: Any = None,
+              replay_buffer_kwargs: dict[str, Any] | None = None):
+    from stable_baselines3 import SAC
+    from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
+
+    kwargs = {"n_sampled_goal": cfg.n_sampled_goal, "goal_selection_strategy": cfg.goal_selection_strategy,
+              **(replay_buffer_kwargs or {})}
+    return SAC(
+        "MultiInputPolicy", vec, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
+        learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau, gamma=cfg.gamma,
+        train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps, ent_coef=cfg.ent_coef,
+        replay_buffer_class=replay_buffer_class or HerReplayBuffer, replay_buffer_kwargs=kwargs,
+        policy_kwargs=dict(net_arch=list(cfg.net_arch)), seed=seed, device="cpu", verbose=0,
+    )
+
+
+class SACHERBaseline(BaselineMethod):
+    name = "sac_her"
+    description = "Pure RL: SB3 SAC + HER (future) on the full task, goal = target position within 0.01"
+
+    def fit(self, ctx: RunContext):
+        cfg: SACHERConfig = self.config(ctx)
+        seed_everything(ctx.seed)
+        system = ctx.system_factory()
+        goal = derive_goal_spec(system, ctx.train_seeds[0], ctx.preset.slap.planner, cfg.tolerance)
+        vec = make_vec_env([functools.partial(HerTaskEnv, ctx.system_factory, list(ctx.train_seeds), goal,
+                                              cfg.train_episode_steps)])
+        curves = CurveLogger(ctx.out_dir, cfg.sac.log_every, system.max_episode_steps, f"{self.name} ({ctx.env_name})")
+        monitor = make_monitor(cfg.sac.total_env_steps, curves)
+        model = sac_model(vec, cfg.sac, ctx.seed)
+        model.learn(total_timesteps=cfg.sac.total_env_steps, callback=monitor)
+        vec.close()
+        curves.close(monitor.env_steps)
+        report = train_summary(monitor, curves)
+        meta = {"obs_dim": observation_dim(system), "act_dim": int(system.action_space.shape[0]),
+                "goal": {"features": [list(f) for f in goal.features], "desired": list(goal.desired),
+                         "tolerance": goal.tolerance}}
+        report["goal"] = meta["goal"]
+        return {"policy.pt": model.policy}, report, meta
+
+    def rollout(self, ctx: RunContext, store: ModelStore, task_seeds: list[int], video_dir: Path | None,
+                num_videos: int) -> list[Episode]:
+        cfg: SACHERConfig = self.config(ctx)
+        meta = store.manifest["meta"]
+        system = ctx.eval_system()
+        if observation_dim(system) != meta["obs_dim"]:
+            return mismatch_episodes(task_seeds, system.max_episode_steps,
+                                     f"policy observes {meta['obs_dim']} features, this env has {observation_dim(system)}")
+        goal = GoalSpec(tuple(tuple(f) for f in meta["goal"]["features"]), tuple(meta["goal"]["desired"]),
+                        meta["goal"]["tolerance"])
+        objects = feature_objects(system)
+        g = gym.spaces.Box(-np.inf, np.inf, shape=(len(goal.features),), dtype=np.float32)
+        space = gym.spaces.Dict({"observation": gym.spaces.Box(-np.inf, np.inf, shape=(meta["obs_dim"],),
+                                                               dtype=np.float32), "achieved_goal": g, "desired_goal": g})
+        policy = sac_policy(space, meta["act_dim"], cfg.sac.net_arch)
+        policy.load_state_dict(store.load_state("policy.pt"))
+        policy.set_training_mode(False)
+        desired = np.asarray(goal.desired, dtype=np.float32)
+
+        def run(runner: EpisodeRunner) -> None:
+            while not runner.done:
+                started = time.perf_counter()
+                obs = {"observation": task_observation(runner.state, objects)[None],
+                       "achieved_goal": goal.achieved(runner.state)[None], "desired_goal": desired[None]}
+                action, _ = policy.predict(obs, deterministic=True)
+                runner.decision_time_s += time.perf_counter() - started
+                runner.step(scale_action(system, np.asarray(action[0])), self.name)
+
+        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos)

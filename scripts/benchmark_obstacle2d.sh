@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Reproduces the committed Obstacle 2D leaderboard entries: SLAP (5 training seeds, default preset) and
+# Pure Planning on the test split and the generalization splits (SLAP's shortcuts are reused there without
+# retraining, through object substitution), certified by replay, then the leaderboard is rendered.
+# About 15-20 minutes on 2 CPU cores. Usage: bash scripts/benchmark_obstacle2d.sh [OUT]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bash "$root/scripts/setup.sh"
+cd "$root"
+out="${1:-runs/bench}"
+py=.venv/bin/python
+$py -m slap_bench.run --method slap pure_planning --env obstacle2d --preset default --seed 0 1 2 3 4 --out "$out"
+for split in test_distractors test_two_obstacles test_heavy; do
+  $py -m slap_bench.run --method slap pure_planning --env obstacle2d --preset default --seed 0 1 2 3 4 \
+    --split "$split" --out "$out"
+done
+mkdir -p leaderboards/obstacle2d
+for method in slap pure_planning; do
+  for file in "$out"/obstacle2d/"$method"/default/results*.json; do
+    name="$(basename "$file" .json)"            # results or results_<split>
+    split="${name#results_}"; [ "$name" = results ] && split=test
+    dest="leaderboards/obstacle2d/${method}-default-${split}.json"
+    [ -e "$dest" ] && { echo "refusing to overwrite $dest" >&2; exit 2; }
+    $py -m slap_bench.leaderboard certify "$file" --sample 0 -o "$dest"
+  done
+done
+$py -m slap_bench.leaderboard validate leaderboards/obstacle2d/*.json
+$py -m slap_bench.leaderboard render

@@ -1,0 +1,147 @@
+"""End to end: every learning baseline trains and evaluates on its ``smoke`` preset through the harness CLI,
+writes a valid results file, records actions that replay, resumes instead of retraining, and refuses a model
+made with other settings or a tampered checkpoint."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from slap_bench.baselines.common import replay_actions
+from slap_bench.harness.results import decode_actions
+from slap_bench.run import main
+from slap_bench.tasks.obstacle2d.system import Obstacle2DSystem
+
+BASELINES = ["ppo", "sac_her", "hrl", "hrl_masked", "sol", "abstract_subgoals", "abstract_her"]
+SMOKE = ["--env", "obstacle2d", "--preset", "smoke", "--no-progress", "--workers", "1"]
+TASKS = ["--task-seeds", "10000", "10001"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("baselines")
+    assert main(["--method", *BASELINES, *SMOKE, *TASKS, "--out", str(out)]) == 0
+    return out
+
+
+def _results(out: Path, method: str, name: str = "results.json") -> dict:
+    return json.loads((out / "obstacle2d" / method / "smoke" / name).read_text())
+
+
+@pytest.mark.parametrize("method", BASELINES)
+def test_smoke_run_writes_valid_episodes_that_replay(runs: Path, method: str) -> None:
+    res = _results(runs, method)
+    assert res["method"]["name"] == method and res["method"]["preset"] == "smoke"
+    assert res["method"]["config"]["method"] == method and res["method"]["config"]["baseline"]
+    assert res["benchmark"]["max_episode_steps"] == 100
+    run = res["runs"][0]
+    assert run["train_env_steps"] > 0 and run["checkpoint_sha256"]
+    system = Obstacle2DSystem()
+    episodes = run["episodes"]
+    assert [e["task_seed"] for e in episodes] == [10000, 10001]
+    for e in episodes:
+        actions = decode_actions(e["actions_b64"], 3)
+        assert len(actions) == e["executed_steps"] == sum(s["steps"] for s in e["abstract_plan"])
+        assert e["executed_steps"] <= 100
+        assert e["plan_length"] == (e["executed_steps"] if e["success"] else 100)
+        success, _ = replay_actions(system, e["task_seed"], actions)
+        assert success == e["success"]  # the recorded actions reproduce the episode
+    seed_dir = runs / "obstacle2d" / method / "smoke" / "seed0"
+    assert (seed_dir / "model" / "manifest.json").is_file()
+    curves = (seed_dir / "curves.csv").read_text().splitlines()
+    assert curves[0] == "env_steps,episodes,success_rate,plan_length_mean,wall_clock_s" and len(curves) > 1
+    assert (seed_dir / "curves.png").stat().st_size > 1000
+
+
+def test_shortcut_baselines_record_their_shortcut_data(runs: Path) -> None:
+    for method in ("sol", "abstract_subgoals", "abstract_her"):
+        run = _results(runs, method)["runs"][0]
+        counts = run["shortcut_counts"]
+        assert counts["candidates"] >= counts["pruned"] >= counts["learned"] > 0
+        assert run["train"]["env_steps"]["prune"] > 0 and run["train"]["env_steps"]["train"] > 0
+        assert run["train"]["shortcut_data_sha256"]
+    for method in ("abstract_subgoals", "abstract_her"):  # planner-based: the given options still solve
+        for e in _results(runs, method)["runs"][0]["episodes"]:
+            assert e["success"] and e["graph"]["shortcut_edges"] > 0
+
+
+def test_rerun_loads_the_finished_model(runs: Path) -> None:
+    policy = runs / "obstacle2d" / "hrl_masked" / "smoke" / "seed0" / "model" / "policy.pt"
+    stamp = policy.stat().st_mtime_ns
+    assert main(["--method", "hrl_masked", *SMOKE, *TASKS, "--out", str(runs)]) == 0
+    assert policy.stat().st_mtime_ns == stamp
+    first, second = _results(runs, "hrl_masked"), _results(runs, "hrl_masked", "results.1.json")
+    assert second["runs"][0]["train"]["resumed"] is True
+    assert [e["actions_sha256"] for e in first["runs"][0]["episodes"]] == \
+        [e["actions_sha256"] for e in second["runs"][0]["episodes"]]
+
+
+@pytest.mark.parametrize("method", ["ppo", "sol"])
+def test_training_is_deterministic(runs: Path, tmp_path: Path, method: str) -> None:
+    assert main(["--method", method, *SMOKE, *TASKS, "--out", str(tmp_path)]) == 0
+    a = json.loads((runs / "obstacle2d" / method / "smoke" / "seed0" / "model" / "manifest.json").read_text())
+    b = json.loads((tmp_path / "obstacle2d" / method / "smoke" / "seed0" / "model" / "manifest.json").read_text())
+    assert a["files"] == b["files"]  # the same weights, bit for bit
+    assert [e["actions_sha256"] for e in _results(runs, method)["runs"][0]["episodes"]] == \
+        [e["actions_sha256"] for e in _results(tmp_path, method)["runs"][0]["episodes"]]
+
+
+def test_model_from_other_settings_or_tampered_is_refused(runs: Path, tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    import shutil
+
+    shutil.copytree(runs / "obstacle2d" / "ppo", tmp_path / "obstacle2d" / "ppo")
+    model = tmp_path / "obstacle2d" / "ppo" / "smoke" / "seed0" / "model"
+    manifest = json.loads((model / "manifest.json").read_text())
+    (model / "manifest.json").write_text(json.dumps({**manifest, "fingerprint": "something-else"}))
+    assert main(["--method", "ppo", *SMOKE, *TASKS, "--out", str(tmp_path)]) == 2
+    assert "other settings" in capsys.readouterr().err
+    (model / "manifest.json").write_text(json.dumps(manifest))
+    (model / "policy.pt").write_bytes(b"not a checkpoint")
+    assert main(["--method", "ppo", *SMOKE, *TASKS, "--out", str(tmp_path)]) == 2
+    assert "sha256" in capsys.readouterr().err
+    assert (model / "policy.pt").read_bytes() == b"not a checkpoint"
+
+
+def test_unknown_baseline_preset_lists_valid_ones(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["--method", "ppo", "--env", "obstacle2d", "--preset", "huge", "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "unknown preset 'huge'" in err and "paper" in err and "smoke" in err
+    assert not any(tmp_path.iterdir())
+
+
+def test_ppo_with_parallel_envs_uses_subprocesses(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from slap_bench.baselines.ppo import PPOBaseline
+    from slap_bench.baselines.presets import baseline_presets
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.harness.method import RunContext
+
+    smoke = baseline_presets("ppo", "obstacle2d")["smoke"]
+    preset = replace(smoke, config=replace(smoke.config, ppo=replace(smoke.config.ppo, total_env_steps=400, n_envs=2)))
+    factory = ENVS["obstacle2d"].system_factory()
+    ctx = RunContext("obstacle2d", preset, factory, [0, 1], 0, tmp_path / "seed0", progress=False)
+    method = PPOBaseline()
+    report = method.train(ctx)
+    assert report["env_steps"]["train"] >= 400 and not report["resumed"]
+    episodes = method.evaluate(ctx, [10000])
+    assert episodes[0].executed_steps == len(episodes[0].actions) <= 100
+
+
+def test_flat_policy_on_an_env_with_other_objects_fails_with_the_reason(runs: Path) -> None:
+    from slap_bench.baselines.presets import baseline_presets
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.harness.method import RunContext
+    from slap_bench.harness.methods import METHODS
+
+    spec = ENVS["obstacle2d"]
+    ctx = RunContext("obstacle2d", baseline_presets("ppo", "obstacle2d")["smoke"], spec.system_factory(), [0, 1], 0,
+                     runs / "obstacle2d" / "ppo" / "smoke" / "seed0", progress=False,
+                     eval_system_factory=spec.system_factory(num_distractors=2))
+    episodes = METHODS["ppo"].evaluate(ctx, [20000])
+    assert not episodes[0].success and episodes[0].plan_length == 100 and "features" in episodes[0].failure
