@@ -102,6 +102,9 @@ NEW_SPLITS = {
     "test_distractors": {"num_distractors": 2},
     "test_two_obstacles": {"num_obstacles": 2},
     "test_heavy": {"block_mass": 2.0, "friction": 1.0},
+    "test_stochastic": {"action_noise_std": 0.001, "drop_prob": 0.01, "physics_variation": 0.2},
+    "test_occluded": {"num_distractors": 1, "occluded": "distractor0"},
+    "test_new_goal": {"goal": "region_clear"},
 }
 
 

@@ -852,3 +852,146 @@ def test_render_shows_whole_physical_world():
         (0.2, CEILING_Y + MARGIN / 2),
     ]:
         assert color_at(x, y) == WALL_COLOR, (x, y)
+
+
+# -------------------------------------------------------------------------------------------------------
+# Stochastic dynamics and goal variants (generalization splits test_stochastic / test_new_goal)
+# -------------------------------------------------------------------------------------------------------
+NOISY = {"action_noise_std": 0.01 * MAX_DELTA, "drop_prob": 0.01, "physics_variation": 0.2}
+
+
+def _noisy_run(seed: int, steps: int = 40, **kwargs) -> np.ndarray:
+    env = Obstacle2DEnv(**kwargs)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(123)
+    states = [env.get_state()[0]]
+    for _ in range(steps):
+        env.step(rng.uniform(-1.0, 1.0, 3) * np.array([MAX_DELTA, MAX_DELTA, 1.0]))
+        states.append(env.get_state()[0])
+    return np.stack(states)
+
+
+def test_default_stochastic_kwargs_give_the_deterministic_env_bit_for_bit():
+    rng = np.random.default_rng(5)
+    actions = rng.uniform(-1.0, 1.0, (80, 2, 3)) * np.array([MAX_DELTA, MAX_DELTA, 1.0])
+    plain = Obstacle2DEnv(num_envs=2)
+    zero = Obstacle2DEnv(num_envs=2, action_noise_std=0.0, drop_prob=0.0, physics_variation=0.0,
+                         goal="target_on_region")
+    plain.reset(seed=11)
+    zero.reset(seed=11)
+    # the env's step before the stochastic kwargs existed: simulate_step with the nominal physics
+    ref = np.stack([o2d.sample_initial_state(np.random.default_rng(11 + i), 1, 0) for i in range(2)])
+    assert not zero.stochastic
+    for a in actions:
+        plain.step(a)
+        zero.step(a)
+        ref = np.stack([o2d.simulate_step(ref[i], a[i], 1.0, 0.5)[0] for i in range(2)])
+        assert np.array_equal(plain.get_state(), ref) and np.array_equal(zero.get_state(), ref)
+    assert zero.physics_params == [(1.0, 0.5)] * 2
+
+
+def test_noise_is_deterministic_per_seed_and_differs_between_seeds():
+    a, b = _noisy_run(3, **NOISY), _noisy_run(3, **NOISY)
+    assert np.array_equal(a, b)
+    c = _noisy_run(4, **NOISY)
+    assert not np.array_equal(a[1:, :2] - a[:-1, :2], c[1:, :2] - c[:-1, :2])
+    plain = _noisy_run(3)
+    assert np.array_equal(a[0], plain[0])  # same initial state with or without noise
+    assert not np.array_equal(a, plain)
+    noise = a[1:, :2] - a[:-1, :2] - (plain[1:, :2] - plain[:-1, :2])
+    assert np.abs(noise[np.abs(noise) > 0]).max() < 10 * NOISY["action_noise_std"]
+
+
+def test_physics_variation_is_per_task_and_bounded():
+    env = Obstacle2DEnv(num_envs=4, physics_variation=0.2)
+    env.reset(seed=0)
+    params = env.physics_params
+    assert len(set(params)) == 4
+    for mass, friction in params:
+        assert 0.8 <= mass <= 1.2 and 0.4 <= friction <= 0.6
+    env.reset(seed=0)
+    assert env.physics_params == params
+
+
+def test_noise_is_not_restored_by_set_state():
+    env = Obstacle2DEnv(action_noise_std=0.001)
+    env.reset(seed=2)
+    start = env.get_state()
+    action = np.array([0.05, 0.0, 0.0])
+    env.step(action)
+    first = env.get_state()
+    env.set_state(start)
+    env.step(action)
+    assert not np.array_equal(env.get_state(), first)  # the generator went on
+    det = Obstacle2DEnv()
+    det.reset(seed=2)
+    det.set_state(start)
+    det.step(action)
+    d1 = det.get_state()
+    det.set_state(start)
+    det.step(action)
+    assert np.array_equal(det.get_state(), d1)
+
+
+def _hold_block(env: Obstacle2DEnv) -> None:
+    """Put env 0's gripper on the target block, holding it, 0.3 above the floor."""
+    s = env.get_state()
+    s[0, o2d.GRIPPER_X_IDX], s[0, o2d.GRIPPER_Y_IDX] = 0.5, 0.7
+    s[0, o2d.HELD_IDX], s[0, o2d.GRIP_IDX] = 0.0, 1.0
+    s[0, o2d.BLOCK_OFFSET : o2d.BLOCK_OFFSET + 4] = (0.5, 0.7 - GRIPPER_SIZE / 2 - BLOCK_SIZE / 2, 0.0, 0.0)
+    s[0, o2d.BLOCK_OFFSET + 4 : o2d.BLOCK_OFFSET + 6] = (0.9, FLOOR_REST_Y)
+    env.set_state(s)
+
+
+def test_drops_happen_at_the_configured_rate():
+    p, trials = 0.05, 1000
+    env = Obstacle2DEnv(drop_prob=p)
+    env.reset(seed=0)
+    drops = 0
+    for _ in range(trials):
+        _hold_block(env)
+        env.step(np.zeros(3))
+        s = env.get_state()[0]
+        if s[o2d.HELD_IDX] < 0:
+            drops += 1
+            assert s[o2d.BLOCK_OFFSET + 2] == 0.0 and s[o2d.BLOCK_OFFSET + 3] == 0.0  # released at rest
+    assert 0.02 * trials <= drops <= 0.09 * trials  # mean 50, sd ~7
+    env0 = Obstacle2DEnv()
+    env0.reset(seed=0)
+    _hold_block(env0)
+    for _ in range(50):
+        env0.step(np.zeros(3))
+    assert env0.get_state()[0, o2d.HELD_IDX] == 0.0
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"action_noise_std": -0.1}, {"drop_prob": 1.5}, {"drop_prob": float("nan")}, {"physics_variation": 1.0},
+     {"physics_variation": "x"}, {"goal": "nope"}],
+)
+def test_invalid_stochastic_and_goal_kwargs_raise(kwargs):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        Obstacle2DEnv(**kwargs)
+
+
+def test_goal_error_lists_the_valid_goals():
+    with pytest.raises(ValueError, match="region_clear") as exc:
+        Obstacle2DEnv(goal="stack")
+    assert "target_on_region" in str(exc.value)
+
+
+def test_region_clear_success():
+    env = Obstacle2DEnv(goal="region_clear")
+    env.reset(seed=0)
+    assert not env.evaluate()["success"][0]  # an obstacle overlaps the region
+    s = env.get_state()
+    s[0, o2d.BLOCK_OFFSET + 4] = 0.85  # move the obstacle off the region (target block is off it already)
+    s[0, o2d.BLOCK_OFFSET] = 0.1
+    env.set_state(s)
+    assert env.evaluate()["success"][0]
+    s[0, o2d.BLOCK_OFFSET + 4] = 0.5 + 0.2 - o2d.CLEAR_OVERLAP_MARGIN + 1e-4  # within the contact margin
+    env.set_state(s)
+    assert env.evaluate()["success"][0]
+    s[0, o2d.BLOCK_OFFSET + 4] = 0.69
+    env.set_state(s)
+    assert not env.evaluate()["success"][0]

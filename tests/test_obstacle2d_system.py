@@ -299,3 +299,134 @@ def test_sampled_distractor_tasks_leave_a_place_spot_for_the_obstacle():
         if free_floor_spot(system.state_from_array(state[None]), O0) is None:
             missing.append(seed)
     assert missing == []
+
+
+def test_task_exports_as_a_pddl_problem(o2d_system):
+    from pddl.parser.problem import ProblemParser
+
+    env = o2d_system.make_env(1)
+    o2d_system.reset(env, 3)
+    text = o2d_system.pddl_problem(env, "seed3")
+    problem = ProblemParser()(text)
+    assert str(problem.name) == "seed3" and str(problem.domain_name) == "obstacle2d"
+    assert "(GripperEmpty robot)" in text and "(On target_block target_region)" in text
+    assert {str(o) for o in problem.objects} == {o.name for o in o2d_system.objects}
+
+
+# ---- generalization splits: stochastic dynamics, occlusion, new goals ------------------------------------
+def split_system(name: str) -> Obstacle2DSystem:
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.harness.splits import get_split
+
+    return ENVS["obstacle2d"].system_factory(**dict(get_split("obstacle2d", name).env_kwargs))()
+
+
+def split_seeds(name: str) -> tuple[int, ...]:
+    from slap_bench.harness.splits import get_split
+
+    return get_split("obstacle2d", name).task_seeds
+
+
+def test_stochastic_system_passes_kwargs_to_the_env_and_loosens_alignment():
+    system = split_system("test_stochastic")
+    env = system.make_env(1)
+    assert env.stochastic and env.action_noise_std == 0.001 and env.drop_prob == 0.01
+    assert env.physics_variation == 0.2
+    assert system.skill("Pick").align_tol == pytest.approx(0.003)
+    assert Obstacle2DSystem().skill("Pick").align_tol == 1e-5
+
+
+# Not every test_stochastic task is solved: drops in the planner's own (noisy) simulations can leave no plan,
+# and a drop during execution costs the rest of the edge's t_eval budget (see the split's report).
+@pytest.mark.parametrize("seed", [50_000, 50_005])
+def test_pure_planning_solves_stochastic_tasks(seed):
+    system = split_system("test_stochastic")
+    env = system.make_env(1)
+    episode = AbstractPlanner(system, PlannerConfig(t_eval=50)).solve(env, seed)
+    assert episode.success and goal_holds(system, env)
+    replay = system.make_env(1)  # deterministic given the seed and the actions
+    system.reset(replay, seed)
+    for action in episode.actions:
+        replay.step(action[None])
+    assert np.array_equal(replay.get_state(), env.get_state())
+
+
+def test_pure_planning_handles_action_noise_and_physics_variation():
+    system = Obstacle2DSystem(action_noise_std=0.001, physics_variation=0.2)
+    env = system.make_env(1)
+    planner = AbstractPlanner(system, PlannerConfig(t_eval=50))
+    assert all(planner.solve(env, seed).success for seed in split_seeds("test_stochastic")[:4])
+
+
+def test_occluded_blocks_are_simulated_but_not_perceived():
+    system = split_system("test_occluded")
+    d0 = Object("distractor0", "block")
+    assert system.occluded == ("distractor0",) and d0 not in system.objects
+    assert system.block_names == ["target_block", "obstacle0"]
+    env = system.make_env(1)
+    assert env.block_names == ["target_block", "obstacle0", "distractor0"]
+    system.reset(env, split_seeds("test_occluded")[0])
+    state = system.perceive(env)
+    assert state.features["block"].shape == (1, 2, 5) and d0 not in state.objects_of("block")
+    atoms = system.abstract(state)[0]
+    assert all(d0 not in atom.objects for atom in atoms)
+    assert all(d0 not in op.objects for op in system.ground_operators)
+    visible = Obstacle2DSystem(num_distractors=1)
+    full_atoms = visible.abstract(visible.perceive(env))[0]
+    assert {x for x in full_atoms if d0 not in x.objects} == atoms
+    assert any(d0 in x.objects for x in full_atoms)
+
+
+@pytest.mark.parametrize("occluded", ["target_block", "distractor1", ("obstacle0", "obstacle0"), 3])
+def test_invalid_occluded_names_raise(occluded):
+    with pytest.raises(ValueError, match="obstacle0") as exc:
+        Obstacle2DSystem(num_distractors=1, occluded=occluded)
+    assert "distractor0" in str(exc.value)
+
+
+def test_occluded_tuple_and_pure_planning():
+    system = Obstacle2DSystem(num_distractors=2, occluded=("distractor1", "distractor0"))
+    assert system.occluded == ("distractor0", "distractor1") and len(system.block_names) == 2
+    occ = split_system("test_occluded")
+    env = occ.make_env(1)
+    planner = AbstractPlanner(occ, PlannerConfig(t_eval=50))
+    assert planner.solve(env, split_seeds("test_occluded")[0]).success
+
+
+def test_region_clear_goal_atoms_and_env_success_agree():
+    system = split_system("test_new_goal")
+    assert system.goal() == frozenset({a("Clear", TARGET_REGION), EMPTY})
+    with pytest.raises(ValueError, match="target_on_region"):
+        Obstacle2DSystem(goal="bad")
+    env = system.make_env(1)
+    rng = np.random.default_rng(0)
+    agree = []
+    for x in np.concatenate([rng.uniform(0.0, 1.0, 200), [0.302, 0.3021, 0.698, 0.6979]]):
+        for held in (-1, 1):
+            s = vec(gripper=(float(x), 0.8), blocks=((0.1, 0.1), (float(x), 0.1 if held < 0 else 0.6)), held=held)
+            env.set_state(s)
+            agree.append(goal_holds(system, env) == bool(env.evaluate()["success"][0]))
+    assert all(agree)
+    default = Obstacle2DSystem()
+    assert default.goal() == frozenset({a("On", TB, TARGET_REGION), EMPTY})
+
+
+@pytest.mark.parametrize("seed", split_seeds("test_new_goal")[:3])
+def test_pure_planning_clears_the_region(seed):
+    system = split_system("test_new_goal")
+    env = system.make_env(1)
+    episode = AbstractPlanner(system, PlannerConfig(t_eval=50)).solve(env, seed)
+    assert episode.success and goal_holds(system, env) and bool(env.evaluate()["success"][0])
+    assert [s.label.split("(")[0] for s in episode.segments] == ["PickFromTarget", "Place"]
+
+
+def test_stochastic_episodes_do_not_depend_on_earlier_episodes():
+    system = split_system("test_stochastic")
+    env = system.make_env(1)
+    fresh = AbstractPlanner(system, PlannerConfig(t_eval=50)).solve(env, 50_005)
+    planner = AbstractPlanner(system, PlannerConfig(t_eval=50))
+    planner.solve(env, 50_000)
+    after = planner.solve(env, 50_005)
+    assert fresh.success == after.success and fresh.planning_env_steps == after.planning_env_steps
+    assert len(fresh.actions) == len(after.actions)
+    assert all(np.array_equal(x, y) for x, y in zip(fresh.actions, after.actions, strict=True))

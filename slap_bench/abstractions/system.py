@@ -55,6 +55,11 @@ class System(ABC):
     def make_env(self, num_envs: int = 1, render: bool = False) -> SlapEnv:
         """A fresh simulator for this task configuration (``render``: able to return RGB frames)."""
 
+    def make_model_env(self) -> SlapEnv:
+        """The single-env simulator the planner simulates edges in: its model of the world. The same as
+        the real env by default; a stochastic variant returns its nominal (noise-free) dynamics."""
+        return self.make_env(1)
+
     @property
     @abstractmethod
     def objects(self) -> tuple[Object, ...]:
@@ -128,6 +133,13 @@ class System(ABC):
 
     def relevant_objects(self, atoms: Iterable[GroundAtom]) -> set[Object]:
         return {o for atom in atoms for o in atom.objects}
+
+    def pddl_problem(self, env: SlapEnv, name: str = "task") -> str:
+        """The current task of ``env`` (env 0) as a PDDL problem of this system's domain."""
+        from slap_bench.abstractions.operators import pddl_problem
+
+        init = self.abstract(self.perceive(env))[0]
+        return pddl_problem(self.domain, name, self.objects, init, self.goal())
 
     def describe(self) -> dict[str, Any]:
         """Plain-data description for results files."""

@@ -39,6 +39,17 @@ SPLITS: dict[str, dict[str, Split]] = {
                                     (("num_obstacles", 2),)),
         "test_heavy": Split("obstacle2d", "test_heavy", 1, tuple(range(40_000, 40_010)),
                             (("block_mass", 2.0), ("friction", 1.0))),
+        # Stochastic dynamics: action noise (1 % of MAX_DELTA), 1 % per-step drops of a held block, +-20 %
+        # per-task block mass and friction; all seeded from the task seed (see the env docstring), so one
+        # episode per task is reproducible and the registry's min_episodes_per_task default (1) applies.
+        "test_stochastic": Split("obstacle2d", "test_stochastic", 1, tuple(range(50_000, 50_010)),
+                                 (("action_noise_std", 0.001), ("drop_prob", 0.01), ("physics_variation", 0.2))),
+        # Partial observability: distractor0 is simulated but missing from the planner's state.
+        "test_occluded": Split("obstacle2d", "test_occluded", 1, tuple(range(60_000, 60_010)),
+                               (("num_distractors", 1), ("occluded", "distractor0"))),
+        # A new goal: clear the target region (and end with the gripper empty).
+        "test_new_goal": Split("obstacle2d", "test_new_goal", 1, tuple(range(70_000, 70_010)),
+                               (("goal", "region_clear"),)),
         # Extension point for stochastic / partially observable splits (the ManiSkill envs): put the noise or
         # observation settings in env_kwargs (e.g. ("obs_noise_std", 0.01)), and register the split's minimum
         # episodes per task in slap_bench/leaderboard/registry.py (BenchmarkEnv.min_episodes_per_task).
@@ -46,6 +57,16 @@ SPLITS: dict[str, dict[str, Split]] = {
     "obstacle_tower": {
         "train": Split("obstacle_tower", "train", 1, tuple(range(0, 100))),
         "test": Split("obstacle_tower", "test", 1, tuple(range(10_000, 10_010))),
+        # Generalization without retraining (paper Fig. 5): other tower heights, distractors, doubled mass
+        # and friction (defaults: 3 obstacles, 0 distractors, 0.5 kg, friction 0.9).
+        "test_two_obstacles": Split("obstacle_tower", "test_two_obstacles", 1, tuple(range(30_000, 30_010)),
+                                    (("num_obstacles", 2),)),
+        "test_four_obstacles": Split("obstacle_tower", "test_four_obstacles", 1, tuple(range(31_000, 31_010)),
+                                     (("num_obstacles", 4),)),
+        "test_distractors": Split("obstacle_tower", "test_distractors", 1, tuple(range(20_000, 20_010)),
+                                  (("num_distractors", 2),)),
+        "test_heavy": Split("obstacle_tower", "test_heavy", 1, tuple(range(40_000, 40_010)),
+                            (("block_mass", 1.0), ("block_friction", 1.8))),
     },
 }
 

@@ -55,7 +55,9 @@ BENCHMARK_ENVS: dict[str, BenchmarkEnv] = {
     "obstacle2d": BenchmarkEnv(
         "obstacle2d", "Obstacle 2D", sim_backend="pymunk", action_dim=3, max_episode_steps=100
     ),
-    # when it lands: "obstacle_tower": BenchmarkEnv("obstacle_tower", "Obstacle Tower", "physx_cpu", 8, 500),
+    "obstacle_tower": BenchmarkEnv(
+        "obstacle_tower", "Obstacle Tower", sim_backend="physx_cpu", action_dim=8, max_episode_steps=500
+    ),
 }
 
 

@@ -103,6 +103,7 @@ class AbstractPlanner:
         """Run one episode on ``env`` (num_envs == 1), which is reset to ``task_seed`` here."""
         system = self.system
         system.reset(env, task_seed)
+        self.simulator.restart()  # planning noise of a stochastic env does not depend on earlier episodes
         limit = system.max_episode_steps
         episode = Episode(task_seed, False, limit, 0, 0.0, 0, 0)
         sim_steps_before = self.simulator.env_steps

@@ -32,9 +32,16 @@ class EdgeSimulator:
     def __init__(self, system: System, t_eval: int, env: SlapEnv | None = None) -> None:
         self.system = system
         self.t_eval = t_eval
-        self.env = env if env is not None else system.make_env(1)
+        self.env = env if env is not None else system.make_model_env()
         self.env_steps = 0
         self._needs_reset = True
+
+    def restart(self) -> None:
+        """Reset the private simulator before the next run if its env is stochastic (``env.stochastic``):
+        ``set_state`` does not restore its noise generator, so without this the simulations of an episode
+        would depend on earlier episodes. Deterministic envs are left alone (resets can be costly)."""
+        if getattr(self.env, "stochastic", False):
+            self._needs_reset = True
 
     def run(self, controller: Controller, start_state: np.ndarray, target: AbstractState) -> Rollout:
         if self._needs_reset:

@@ -54,6 +54,32 @@ runs the substeps, reads the state back and frees the space. Two backends make i
 - ``"pymunk"``: the same through pymunk's public API (about 170 us per step); used automatically if
   pymunk's private binding ever lacks a needed symbol, and as the reference in the tests (results are
   bit-identical).
+
+Stochastic dynamics (optional, off by default)
+----------------------------------------------
+Three constructor kwargs make execution stochastic; with their defaults (all 0) the env is exactly the
+deterministic env above, bit for bit, and draws no random numbers after the task layout:
+
+- ``action_noise_std``: Gaussian noise of this std is added to ``dx`` and ``dy`` of every step (before
+  clipping to ``MAX_DELTA``);
+- ``drop_prob``: after every step in which a block is held, it is dropped (released at rest, as on a
+  release command) with this probability;
+- ``physics_variation``: at reset, the env's block mass and friction are multiplied by independent factors
+  uniform in ``[1 - v, 1 + v]`` (per env and task).
+
+The noise comes from a per-env generator seeded at reset from the task seed (independently of the layout
+generator, so a seed gives the same initial state with or without noise): a run is deterministic given the
+seed and the actions. This noise generator and the sampled physics factors are *not* part of the state
+vector and are *not* restored by ``set_state``: a planner that simulates from a restored state (in this env
+or another instance) does not get an exact continuation of the real run, as on a real robot, and must
+replan online when execution leaves the planned path. ``set_state(get_state())`` is still exact when all
+three kwargs are 0.
+
+Goals
+-----
+``goal="target_on_region"`` (default): the success test below. ``goal="region_clear"``: nothing is held
+and no free block overlaps the target region horizontally by ``CLEAR_OVERLAP_MARGIN`` or more (the
+``Clear(target_region)`` predicate of the system).
 """
 
 from __future__ import annotations
@@ -81,6 +107,8 @@ __all__ = [
     "REST_TOL_Y",
     "MAX_DELTA",
     "COLLISION_TOL",
+    "CLEAR_OVERLAP_MARGIN",
+    "VALID_GOALS",
     "MIN_GAP",
     "WORLD_MIN",
     "WORLD_MAX",
@@ -136,6 +164,9 @@ GOAL_TOL_X = 0.01  # |target.x - region centre| allowed for success
 REST_TOL_Y = 0.005  # |y - resting height| allowed for "resting"
 COLLISION_TOL = 0.005  # interpenetration depth above which a step is reverted
 MIN_GAP = 0.01  # min horizontal gap between blocks in sampled initial states
+CLEAR_OVERLAP_MARGIN = 0.002  # horizontal overlap with the region below this does not count (contact noise)
+VALID_GOALS = ("target_on_region", "region_clear")
+_NOISE_SEED_TAG = 0x5EED  # mixed into the task seed for the noise generator (independent of the layout)
 
 # ---------------------------------------------------------------------------------------------------------
 # Physics
@@ -943,6 +974,11 @@ class Obstacle2DEnv(gymnasium.Env):
     **Reward:** -1 every step (sparse); ``terminated`` = success, ``truncated`` = elapsed steps reached
     ``max_episode_steps``. The env never auto-resets.
 
+    **Optional kwargs** (defaults reproduce the task above exactly): ``action_noise_std``, ``drop_prob`` and
+    ``physics_variation`` make the dynamics stochastic (seeded from the task seed, not restored by
+    ``set_state``); ``goal="region_clear"`` makes success "nothing held and no free block overlaps the
+    region". See the module docstring.
+
     State and observation layouts are documented in the module docstring.
     """
 
@@ -958,6 +994,10 @@ class Obstacle2DEnv(gymnasium.Env):
         max_episode_steps: int = 100,
         render_mode: str | None = None,
         render_size: int = 256,
+        action_noise_std: float = 0.0,
+        drop_prob: float = 0.0,
+        physics_variation: float = 0.0,
+        goal: str = "target_on_region",
     ) -> None:
         self.num_envs = _check_int("num_envs", num_envs, 1)
         self.num_obstacles = _check_int("num_obstacles", num_obstacles, 0, choices=VALID_NUM_OBSTACLES)
@@ -967,6 +1007,17 @@ class Obstacle2DEnv(gymnasium.Env):
         self.block_mass = _check_float("block_mass", block_mass, 0.0, lo_inclusive=False)
         self.friction = _check_float("friction", friction, 0.0, lo_inclusive=True)
         self.max_episode_steps = _check_int("max_episode_steps", max_episode_steps, 1)
+        self.action_noise_std = _check_float("action_noise_std", action_noise_std, 0.0, lo_inclusive=True)
+        self.drop_prob = _check_float("drop_prob", drop_prob, 0.0, lo_inclusive=True)
+        if self.drop_prob > 1.0:
+            raise ValueError(f"drop_prob={drop_prob!r} is invalid: must be a float in [0, 1]")
+        self.physics_variation = _check_float("physics_variation", physics_variation, 0.0, lo_inclusive=True)
+        if self.physics_variation >= 1.0:
+            raise ValueError(f"physics_variation={physics_variation!r} is invalid: must be a float in [0, 1)")
+        if goal not in VALID_GOALS:
+            raise ValueError(f"goal={goal!r} is invalid: must be one of {list(VALID_GOALS)}")
+        self.goal = goal
+        self.stochastic = self.action_noise_std > 0 or self.drop_prob > 0 or self.physics_variation > 0
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode={render_mode!r} is invalid: must be one of [None, 'rgb_array']")
         self.render_mode = render_mode
@@ -998,6 +1049,9 @@ class Obstacle2DEnv(gymnasium.Env):
         self._state = np.zeros((self.num_envs, self.state_dim), dtype=np.float64)
         self._elapsed_steps = np.zeros(self.num_envs, dtype=np.int64)
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        # stochastic dynamics only: per-env noise generators and (mass, friction), set at reset
+        self._noise_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._physics = [(self.block_mass, self.friction)] * self.num_envs
         self._has_reset = False
 
     # ------------------------------------------------------------------------------------------------
@@ -1045,6 +1099,8 @@ class Obstacle2DEnv(gymnasium.Env):
                 self._rngs[i] = np.random.default_rng(s)
             self._state[i] = sample_initial_state(self._rngs[i], self.num_obstacles, self.num_distractors)
             self._elapsed_steps[i] = 0
+            if self.stochastic:
+                self._reset_noise(i, s)
         self._has_reset = True
         info = {
             "success": self.evaluate()["success"],
@@ -1052,6 +1108,36 @@ class Obstacle2DEnv(gymnasium.Env):
             "elapsed_steps": self._elapsed_steps.copy(),
         }
         return self._get_obs(), info
+
+    def _reset_noise(self, i: int, seed: int | None) -> None:
+        """Seed env ``i``'s noise generator from its task seed and sample its physics factors."""
+        rng = np.random.default_rng(None if seed is None else [_NOISE_SEED_TAG, seed])
+        self._noise_rngs[i] = rng
+        mass, friction = self.block_mass, self.friction
+        if self.physics_variation > 0:
+            v = self.physics_variation
+            mass *= float(rng.uniform(1.0 - v, 1.0 + v))
+            friction *= float(rng.uniform(1.0 - v, 1.0 + v))
+        self._physics[i] = (mass, friction)
+
+    @property
+    def physics_params(self) -> list[tuple[float, float]]:
+        """Per env ``(block_mass, friction)`` in use (varied per task when ``physics_variation > 0``)."""
+        return list(self._physics)
+
+    def _stochastic_step(self, i: int, action: np.ndarray) -> tuple[np.ndarray, bool]:
+        rng = self._noise_rngs[i]
+        assert rng is not None
+        action = action.copy()
+        if self.action_noise_std > 0:
+            action[:2] += rng.normal(0.0, self.action_noise_std, size=2)
+        mass, friction = self._physics[i]
+        row, collision = simulate_step(self._state[i], action, mass, friction)
+        if self.drop_prob > 0 and row[HELD_IDX] >= 0 and rng.random() < self.drop_prob:
+            held = int(row[HELD_IDX])
+            row[BLOCK_OFFSET + BLOCK_STRIDE * held + 2 : BLOCK_OFFSET + BLOCK_STRIDE * held + 4] = 0.0
+            row[HELD_IDX] = -1.0
+        return row, collision
 
     # ------------------------------------------------------------------------------------------------
     # Step
@@ -1081,9 +1167,12 @@ class Obstacle2DEnv(gymnasium.Env):
 
         collision = np.zeros(self.num_envs, dtype=bool)
         for i in range(self.num_envs):
-            self._state[i], collision[i] = simulate_step(
-                self._state[i], action[i], self.block_mass, self.friction
-            )
+            if self.stochastic:
+                self._state[i], collision[i] = self._stochastic_step(i, action[i])
+            else:
+                self._state[i], collision[i] = simulate_step(
+                    self._state[i], action[i], self.block_mass, self.friction
+                )
         self._elapsed_steps += 1
 
         success = self.evaluate()["success"]
@@ -1102,7 +1191,8 @@ class Obstacle2DEnv(gymnasium.Env):
     def set_state(self, state: np.ndarray) -> None:
         """Restore a state from ``get_state`` ((num_envs, state_dim), or (state_dim,) when num_envs == 1).
 
-        Does not change elapsed steps.
+        Does not change elapsed steps, nor the noise generators and physics factors of stochastic
+        dynamics (see the module docstring).
         """
         state = np.array(state, dtype=np.float64, copy=True)
         if state.shape == (self.state_dim,) and self.num_envs == 1:
@@ -1136,8 +1226,14 @@ class Obstacle2DEnv(gymnasium.Env):
         return obs
 
     def evaluate(self) -> dict[str, np.ndarray]:
-        """Success per env: ``{"success": (num_envs,) bool}``."""
+        """Success per env (of ``self.goal``): ``{"success": (num_envs,) bool}``."""
         s = self._state
+        if self.goal == "region_clear":
+            blocks = s[:, BLOCK_OFFSET:].reshape(self.num_envs, self.num_blocks, BLOCK_STRIDE)
+            free = np.arange(self.num_blocks)[None, :] != np.rint(s[:, HELD_IDX])[:, None]
+            reach = (BLOCK_SIZE + TARGET_REGION_WIDTH) / 2 - CLEAR_OVERLAP_MARGIN
+            over = free & (np.abs(blocks[:, :, 0] - TARGET_REGION_CENTER_X) < reach)
+            return {"success": (s[:, HELD_IDX] < 0) & ~over.any(axis=1)}
         tx = s[:, BLOCK_OFFSET]
         ty = s[:, BLOCK_OFFSET + 1]
         nothing_held = s[:, HELD_IDX] < 0

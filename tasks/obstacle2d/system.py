@@ -4,6 +4,14 @@ Object-centric features (from the simulator state vector):
 - ``robot``  (1 object):  ``x, y, holding, grip`` (holding is 0/1; grip is the last grip command)
 - ``block``  (n objects): ``x, y, vx, vy, held``
 - ``surface`` (``table``, ``target_region``): no features; the region is fixed at x = 0.5 on the floor.
+
+System-only kwargs (not passed to the env): ``occluded``, the names of blocks that exist in the simulator
+but not in the planner's state (partial observability): ``objects``, ``perceive``/``state_from_array``,
+the predicates and the skills never see them. The env kwarg ``goal`` selects the goal atoms (and the env's
+success test): ``"target_on_region"`` -> ``On(target_block, target_region), GripperEmpty(robot)``;
+``"region_clear"`` -> ``Clear(target_region), GripperEmpty(robot)``. With stochastic dynamics
+(``action_noise_std > 0``) the skills align to within ``3 * action_noise_std`` (at most half the grasp
+tolerance) instead of exactly, and correct x while descending.
 """
 
 from __future__ import annotations
@@ -20,8 +28,10 @@ from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, O
 from slap_bench.abstractions.system import System
 from slap_bench.tasks.obstacle2d.env import (
     BLOCK_SIZE,
+    CLEAR_OVERLAP_MARGIN,
     FLOOR_REST_Y,
     GOAL_TOL_X,
+    GRASP_TOL_X,
     GRIPPER_SIZE,
     MAX_DELTA,
     MIN_GAP,
@@ -40,7 +50,7 @@ TABLE = Object("table", "surface")
 TARGET_REGION = Object("target_region", "surface")
 
 TOL_EPS = 1e-9  # the env's success test compares with the same slack: goal atoms and success agree
-OVERLAP_MARGIN = 0.002  # horizontal overlap below this does not count (contact noise)
+OVERLAP_MARGIN = CLEAR_OVERLAP_MARGIN  # horizontal overlap below this does not count (contact noise)
 TRAVEL_MARGIN = 0.02  # clearance kept above other blocks when moving sideways
 ALIGN_TOL = 1e-5  # actions are float32: positions closer than this count as reached
 
@@ -143,7 +153,10 @@ PREDICATES = (
 
 # ---- skills -----------------------------------------------------------------------------------------
 class _MoveSkill(Skill):
-    """Shared motion: rise to a safe travel height, move across, descend; exact (kinematic gripper)."""
+    """Shared motion: rise to a safe travel height, move across, descend; exact (kinematic gripper).
+    ``align_tol`` (set by the system under action noise) is the x error at which the descent starts."""
+
+    align_tol: float = ALIGN_TOL
 
     def _scene(self, state: ObjectCentricState) -> tuple[float, float, bool, np.ndarray, np.ndarray]:
         robot = state.vector(ROBOT)[0]
@@ -160,7 +173,7 @@ class _MoveSkill(Skill):
     def _step_to(self, state: ObjectCentricState, tx: float, ty: float, finish_grip: float) -> np.ndarray:
         gx, gy, holding, _, _ = self._scene(state)
         travel = self._travel_height(state, holding)
-        if abs(gx - tx) > ALIGN_TOL:
+        if abs(gx - tx) > self.align_tol:
             if gy < travel - ALIGN_TOL:  # rise straight up before moving sideways
                 return np.array([0.0, np.clip(travel - gy, -MAX_DELTA, MAX_DELTA), 0.0], dtype=np.float32)
             # above travel height: move across, descending no lower than the travel height
@@ -169,7 +182,8 @@ class _MoveSkill(Skill):
             return np.array([dx, dy, 0.0], dtype=np.float32)
         dy = np.clip(ty - gy, -MAX_DELTA, MAX_DELTA)
         arrive = abs(ty - gy) <= MAX_DELTA
-        return np.array([0.0, dy, finish_grip if arrive else 0.0], dtype=np.float32)
+        dx = np.clip(tx - gx, -MAX_DELTA, MAX_DELTA) if abs(gx - tx) > ALIGN_TOL else 0.0  # noise only
+        return np.array([dx, dy, finish_grip if arrive else 0.0], dtype=np.float32)
 
 
 class PickSkill(_MoveSkill):
@@ -245,27 +259,63 @@ SKILLS = {
 
 
 # ---- the system -------------------------------------------------------------------------------------
+SYSTEM_ONLY_KWARGS = ("occluded",)
+NOISE_KWARGS = ("action_noise_std", "drop_prob", "physics_variation")  # absent from the planner's model
+
+
+def _normalize_occluded(occluded: Any, names: list[str]) -> tuple[str, ...]:
+    """``occluded`` as a tuple of block names (a str is one name); only non-target blocks may be hidden."""
+    valid = names[1:]
+    items = [occluded] if isinstance(occluded, str) else occluded
+    try:
+        items = list(items)
+    except TypeError:
+        raise ValueError(f"occluded={occluded!r} is invalid: must be a block name or a sequence of "
+                         f"block names from {valid}") from None
+    bad = [n for n in items if not isinstance(n, str) or n not in valid]
+    if bad or len(set(items)) != len(items):
+        raise ValueError(
+            f"occluded={occluded!r} is invalid: {bad or 'duplicate names'}; the blocks that can be occluded "
+            f"in this task are {valid} (the target block cannot)"
+        )
+    return tuple(n for n in names if n in items)
+
+
 class Obstacle2DSystem(System):
-    """Obstacle 2D: env factory, predicates, operators, skills and goal. ``env_kwargs`` go to
+    """Obstacle 2D: env factory, predicates, operators, skills and goal. ``env_kwargs`` are all the
+    kwargs (they describe the split); all but the system-only ``occluded`` go to
     :class:`~slap_bench.tasks.obstacle2d.env.Obstacle2DEnv` (``num_obstacles``, ``num_distractors``,
-    ``block_mass``, ``friction``, ``max_episode_steps``)."""
+    ``block_mass``, ``friction``, ``max_episode_steps``, ``action_noise_std``, ``drop_prob``,
+    ``physics_variation``, ``goal``)."""
 
     name = "obstacle2d"
     robot_type = "robot"
 
     def __init__(self, **env_kwargs: Any) -> None:
         self.env_kwargs = dict(env_kwargs)
+        self.sim_kwargs = {k: v for k, v in self.env_kwargs.items() if k not in SYSTEM_ONLY_KWARGS}
         self.domain = PlanningDomain.from_file(DOMAIN_FILE)
         self.predicates = PREDICATES
-        probe = Obstacle2DEnv(num_envs=1, **self.env_kwargs)  # validates the kwargs
-        self.block_names = list(probe.block_names)
+        probe = Obstacle2DEnv(num_envs=1, **self.sim_kwargs)  # validates the kwargs
+        self.sim_block_names = list(probe.block_names)
+        self.occluded = _normalize_occluded(self.env_kwargs.get("occluded", ()), self.sim_block_names)
+        self.block_names = [n for n in self.sim_block_names if n not in self.occluded]
+        self._visible = np.array([self.sim_block_names.index(n) for n in self.block_names], dtype=np.int64)
+        self.goal_name = probe.goal
         self.max_episode_steps = probe.max_episode_steps
+        noise = probe.action_noise_std
+        self.align_tol = min(max(ALIGN_TOL, 3.0 * noise), GRASP_TOL_X / 2) if noise > 0 else ALIGN_TOL
         self._objects = (ROBOT, *(Object(n, "block") for n in self.block_names), TABLE, TARGET_REGION)
 
     def make_env(self, num_envs: int = 1, render: bool = False) -> Obstacle2DEnv:
         return Obstacle2DEnv(
-            num_envs=num_envs, render_mode="rgb_array" if render else None, **self.env_kwargs
+            num_envs=num_envs, render_mode="rgb_array" if render else None, **self.sim_kwargs
         )
+
+    def make_model_env(self) -> Obstacle2DEnv:
+        """The planner's model: the same task without action noise, drops or physics variation."""
+        nominal = {k: v for k, v in self.sim_kwargs.items() if k not in NOISE_KWARGS}
+        return Obstacle2DEnv(num_envs=1, **nominal)
 
     @property
     def objects(self) -> tuple[Object, ...]:
@@ -282,6 +332,8 @@ class Obstacle2DSystem(System):
         held = np.rint(s[:, 2]).astype(np.int64)
         blocks = s[:, 4:].reshape(batch, -1, 4)
         held_flags = (held[:, None] == np.arange(blocks.shape[1])[None, :]).astype(np.float64)
+        if self.occluded:  # hidden blocks are dropped from the planner's state
+            blocks, held_flags = blocks[:, self._visible], held_flags[:, self._visible]
         robot = np.stack([s[:, 0], s[:, 1], (held >= 0).astype(np.float64), s[:, 3]], axis=1)[:, None, :]
         return ObjectCentricState(
             self._objects,
@@ -297,11 +349,17 @@ class Obstacle2DSystem(System):
         return self.state_from_array(env.get_state())
 
     def goal(self) -> AbstractState:
+        empty = GroundAtom("GripperEmpty", (ROBOT,))
+        if self.goal_name == "region_clear":
+            return frozenset({GroundAtom("Clear", (TARGET_REGION,)), empty})
         target = Object(self.block_names[0], "block")
-        return frozenset({GroundAtom("On", (target, TARGET_REGION)), GroundAtom("GripperEmpty", (ROBOT,))})
+        return frozenset({GroundAtom("On", (target, TARGET_REGION)), empty})
 
     def skill(self, operator_name: str) -> Skill:
         try:
-            return SKILLS[operator_name]()
+            skill = SKILLS[operator_name]()
         except KeyError:
             raise KeyError(f"no skill for operator {operator_name!r}; skills: {sorted(SKILLS)}") from None
+        if self.align_tol != ALIGN_TOL:
+            skill.align_tol = self.align_tol
+        return skill
