@@ -10,7 +10,7 @@ cd "$root"
 out="${1:-runs/bench}"
 py=.venv/bin/python
 $py -m slap_bench.run --method slap pure_planning --env obstacle2d --preset default --seed 0 1 2 3 4 --out "$out"
-for split in test_distractors test_two_obstacles test_heavy; do
+for split in test_distractors test_two_obstacles test_heavy test_stochastic test_occluded test_new_goal; do
   $py -m slap_bench.run --method slap pure_planning --env obstacle2d --preset default --seed 0 1 2 3 4 \
     --split "$split" --out "$out"
 done
