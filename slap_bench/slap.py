@@ -16,13 +16,13 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from slap_bench.abstractions.structs import format_atoms
 from slap_bench.abstractions.system import System
 from slap_bench.io import atomic_write_json
 from slap_bench.planning.planner import AbstractPlanner, PlannerConfig
 from slap_bench.shortcuts.candidates import ShortcutCandidate, collect_candidates
 from slap_bench.shortcuts.library import (
     Manifest,
-    format_atoms,
     load_candidates,
     load_library,
     save_candidates,
