@@ -47,11 +47,14 @@ class SlapConfig:
     max_shortcuts: int = 150
     rl_step_budget: int | None = None  # total PPO env steps over all shortcuts (None: no cap)
     train_useless: bool = True  # False: skip shortcuts that cannot shorten any training plan (value 0)
+    max_path_simulations: int | None = None  # cap on edge simulations per training graph (large graphs)
 
     def data_fingerprint(self, train_seeds: list[int], seed: int) -> str:
         """What the candidate data depends on: reuse cached data only if this matches."""
         key = {"train_seeds": train_seeds, "seed": seed, "pruning": asdict(self.pruning), "keep_grip": self.keep_grip,
                "t_eval": self.planner.t_eval, "max_nodes": self.planner.max_nodes}
+        if self.max_path_simulations is not None:  # only when set, so earlier libraries stay valid
+            key["max_path_simulations"] = self.max_path_simulations
         return hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -104,7 +107,9 @@ def train(
                 f"use another --out or delete {out_dir}"
             )
         started = time.perf_counter()
-        data = collect_candidates(system, train_seeds, config.planner.t_eval, config.planner.max_nodes)
+        data = collect_candidates(
+            system, train_seeds, config.planner.t_eval, config.planner.max_nodes, config.max_path_simulations
+        )
         wall["collect"] = time.perf_counter() - started
         steps["collect"] = data.env_steps
         started = time.perf_counter()

@@ -44,6 +44,7 @@ class System(ABC):
     """
 
     name: str
+    max_batch_envs: int = 1 << 20  # most envs one simulator may hold (ManiSkill on the CPU: 1)
     domain: PlanningDomain
     predicates: tuple[Predicate, ...]
     robot_type: str

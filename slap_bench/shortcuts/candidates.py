@@ -64,9 +64,12 @@ class CollectedData:
     pure_plan_costs: dict[int, int]
 
 
-def collect_candidates(system: System, task_seeds: list[int], t_eval: int, max_nodes: int = 1300) -> CollectedData:
-    """Build the abstract planning graph of every training task, simulate all of its paths, and pool
-    the forward non-adjacent node pairs by their abstract (source, target) states."""
+def collect_candidates(
+    system: System, task_seeds: list[int], t_eval: int, max_nodes: int = 1300, max_simulations: int | None = None
+) -> CollectedData:
+    """Build the abstract planning graph of every training task, simulate all of its paths (at most
+    ``max_simulations`` edge simulations per task, breadth-first, when given), and pool the forward
+    non-adjacent node pairs by their abstract (source, target) states."""
     simulator = EdgeSimulator(system, t_eval)
     env = system.make_env(1)
     pooled: dict[str, ShortcutCandidate] = {}
@@ -83,7 +86,9 @@ def collect_candidates(system: System, task_seeds: list[int], t_eval: int, max_n
             rollout = simulator.run(edge.make_controller(), start, graph.nodes[edge.target])
             return EdgeOutcome(rollout.steps, rollout.end_state) if rollout.reached else None
 
-        exploration = explore_paths(graph, 0, state0, simulate, state_key=lambda x: x.tobytes())
+        exploration = explore_paths(
+            graph, 0, state0, simulate, state_key=lambda x: x.tobytes(), max_simulations=max_simulations
+        )
         best_from = _option_costs(graph, exploration.edge_costs)
         goal_costs = [best_from.get((0, g)) for g in graph.goal_nodes]
         finite = [c for c in goal_costs if c is not None]

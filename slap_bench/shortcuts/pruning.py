@@ -56,8 +56,9 @@ def rollout_hits(
         per_state = max(1, config.n_rollout // len(starts))
         jobs = np.repeat(np.arange(len(starts)), per_state)
         counts = np.zeros(len(group), dtype=np.int64)
-        for begin in range(0, len(jobs), config.batch_size):
-            idx = jobs[begin : begin + config.batch_size]
+        batch = max(1, min(config.batch_size, system.max_batch_envs))
+        for begin in range(0, len(jobs), batch):
+            idx = jobs[begin : begin + batch]
             if env is None or env.num_envs != len(idx):
                 env = system.make_env(len(idx))
                 system.reset(env, list(range(len(idx))))

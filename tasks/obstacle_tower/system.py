@@ -468,6 +468,7 @@ class ObstacleTowerSystem(System):
     def __init__(self, sim_backend: str = "physx_cpu", **env_kwargs: Any) -> None:
         self.env_kwargs = dict(env_kwargs)
         self.sim_backend = sim_backend
+        self.max_batch_envs = 1 if sim_backend == "physx_cpu" else 4096  # PhysX CPU: one env per process
         self.domain = PlanningDomain.from_file(DOMAIN_FILE)
         self.predicates = PREDICATES
         if sim_backend == "physx_cpu":
