@@ -224,6 +224,16 @@ class AbstractSubgoalsConfig:
     slap_data: str | None = None
 
 
+def _prepare(ctx: RunContext, max_shortcuts: int | None, slap_data: str | None, steps_per_shortcut: int,
+             total_env_steps: int):
+    """Shared start of both ablations: seed, shortcut data, system, metadata and the training budget."""
+    seed_everything(ctx.seed)
+    data = shortcut_data(ctx, ctx.preset.slap, max_shortcuts, slap_data)
+    system = ctx.system_factory()
+    meta = _meta(system, data)
+    return data, system, meta, min(total_env_steps, steps_per_shortcut * len(data.selected))
+
+
 class AbstractSubgoalsBaseline(BaselineMethod):
     name = "abstract_subgoals"
     description = ("SLAP ablation: one PPO policy for all shortcuts, observation = object features + multi-hot target "
@@ -232,13 +242,10 @@ class AbstractSubgoalsBaseline(BaselineMethod):
 
     def fit(self, ctx: RunContext):
         cfg: AbstractSubgoalsConfig = self.config(ctx)
-        seed_everything(ctx.seed)
-        data = shortcut_data(ctx, ctx.preset.slap, cfg.max_shortcuts, cfg.slap_data)
-        system = ctx.system_factory()
-        meta = _meta(system, data)
+        data, system, meta, budget = _prepare(ctx, cfg.max_shortcuts, cfg.slap_data, cfg.steps_per_shortcut,
+                                              cfg.ppo.total_env_steps)
         if not data.selected:
             return {}, {**data.counts(), "env_steps": dict(data.env_steps), "learned": 0}, meta
-        budget = min(cfg.ppo.total_env_steps, cfg.steps_per_shortcut * len(data.selected))
         make = functools.partial(MultiShortcutEnv, ctx.system_factory, _shortcut_list(data), meta["object_types"],
                                  ctx.preset.slap.shortcut_horizon)
         vec = make_vec_env([make] * cfg.ppo.n_envs)
@@ -321,13 +328,10 @@ class AbstractHERBaseline(BaselineMethod):
 
     def fit(self, ctx: RunContext):
         cfg: AbstractHERConfig = self.config(ctx)
-        seed_everything(ctx.seed)
-        data = shortcut_data(ctx, ctx.preset.slap, cfg.max_shortcuts, cfg.slap_data)
-        system = ctx.system_factory()
-        meta = _meta(system, data)
+        data, system, meta, budget = _prepare(ctx, cfg.max_shortcuts, cfg.slap_data, cfg.steps_per_shortcut,
+                                              cfg.sac.total_env_steps)
         if not data.selected:
             return {}, {**data.counts(), "env_steps": dict(data.env_steps), "learned": 0}, meta
-        budget = min(cfg.sac.total_env_steps, cfg.steps_per_shortcut * len(data.selected))
         pool = np.stack([multi_hot(system, parse_atoms(t, meta["object_types"])) for t in meta["targets"]])
         vec = make_vec_env([functools.partial(MultiShortcutEnv, ctx.system_factory, _shortcut_list(data),
                                               meta["object_types"], ctx.preset.slap.shortcut_horizon, True)])
