@@ -48,6 +48,9 @@ class SlapConfig:
     rl_step_budget: int | None = None  # total PPO env steps over all shortcuts (None: no cap)
     train_useless: bool = True  # False: skip shortcuts that cannot shorten any training plan (value 0)
     max_path_simulations: int | None = None  # cap on edge simulations per training graph (large graphs)
+    # Pruning budget for slow simulators: roll out only from the this many most valuable source nodes
+    # (ranked by the largest plan saving among their candidates; sources that can save nothing are skipped).
+    prune_max_sources: int | None = None
 
     def data_fingerprint(self, train_seeds: list[int], seed: int) -> str:
         """What the candidate data depends on: reuse cached data only if this matches."""
@@ -55,6 +58,8 @@ class SlapConfig:
                "t_eval": self.planner.t_eval, "max_nodes": self.planner.max_nodes}
         if self.max_path_simulations is not None:  # only when set, so earlier libraries stay valid
             key["max_path_simulations"] = self.max_path_simulations
+        if self.prune_max_sources is not None:
+            key["prune_max_sources"] = self.prune_max_sources
         return hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -72,6 +77,22 @@ class TrainReport:
 def shortcut_value(cand: ShortcutCandidate, n_rollout: int) -> float:
     """Estimated value: the plan steps it could save on the training tasks × its rollout hit rate."""
     return float(cand.max_saving) * cand.rollout_hits / max(1, n_rollout)
+
+
+def valuable_sources(candidates: list[ShortcutCandidate], max_sources: int | None) -> list[ShortcutCandidate]:
+    """The candidates of the ``max_sources`` source nodes with the largest possible plan saving (all if None).
+
+    Whole source groups are kept, so a kept source gets the same rollouts (and hit counts) as without the cap.
+    """
+    if max_sources is None:
+        return candidates
+    best: dict[frozenset, tuple[int, str]] = {}
+    for cand in candidates:
+        saving, first = best.get(cand.source, (0, cand.id))
+        best[cand.source] = (max(saving, cand.max_saving), min(first, cand.id))
+    ranked = sorted((s for s, (saving, _) in best.items() if saving > 0), key=lambda s: (-best[s][0], best[s][1]))
+    chosen = set(ranked[:max_sources])
+    return [c for c in candidates if c.source in chosen]
 
 
 def _seed_for(seed: int, shortcut_id: str) -> int:
@@ -114,7 +135,8 @@ def train(
         steps["collect"] = data.env_steps
         started = time.perf_counter()
         pruning = replace(config.pruning, keep_grip=config.keep_grip)
-        hits, steps["prune"] = parallel_rollout_hits(system_factory, data.candidates, pruning, seed, workers)
+        to_roll = valuable_sources(data.candidates, config.prune_max_sources)
+        hits, steps["prune"] = parallel_rollout_hits(system_factory, to_roll, pruning, seed, workers)
         wall["prune"] = time.perf_counter() - started
         candidates = data.candidates
         kept = prune(candidates, hits, config.pruning.k_rollout)
@@ -222,11 +244,14 @@ def train(
     )
 
 
-def make_planner(system: System, config: SlapConfig, library_dir: Path | None) -> AbstractPlanner:
-    """SLAP's evaluation planner; with ``library_dir=None`` it is Pure Planning."""
+def make_planner(
+    system: System, config: SlapConfig, library_dir: Path | None, max_rl_steps: int | None = None
+) -> AbstractPlanner:
+    """SLAP's evaluation planner; with ``library_dir=None`` it is Pure Planning. ``max_rl_steps`` keeps only
+    the shortcuts trained within that many RL steps (for plan length against training budget)."""
     if library_dir is None:
         return AbstractPlanner(system, config.planner)
-    learned = load_library(library_dir, system, config.ppo.net_arch)
+    learned = load_library(library_dir, system, config.ppo.net_arch, max_rl_steps)
     provider = shortcut_provider(
         system, learned, config.substitution, config.keep_grip, system.action_space.shape[0] - 1,
         config.stochastic_policies, config.shortcut_attempts,

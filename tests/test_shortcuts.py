@@ -342,3 +342,36 @@ def test_policy_controller_replaying_a_skill_reaches_its_target(o2d_system):
     assert rollout.reached and rollout.steps == len(actions)
     assert rollout.end_atoms == target
     assert o2d_system.get_state(env)[0, HELD_IDX] == 0.0  # holds block 0, the target block
+
+
+def test_valuable_sources_keeps_whole_groups_of_the_best_sources():
+    from slap_bench.slap import valuable_sources
+
+    def cand(cid: str, source: str, saving: int) -> ShortcutCandidate:
+        atom = GroundAtom("P", (Object(source, "t"),))
+        return ShortcutCandidate(cid, frozenset({atom}), frozenset(), np.zeros((1, 1)), max_saving=saving)
+
+    cands = [cand("a1", "a", 0), cand("a2", "a", 9), cand("b1", "b", 5), cand("c1", "c", 0), cand("d1", "d", 5)]
+    assert valuable_sources(cands, None) == cands
+    # Source a (best saving 9) first, then b and d tie at 5 (b has the smaller id); c can save nothing.
+    assert [c.id for c in valuable_sources(cands, 2)] == ["a1", "a2", "b1"]
+    assert [c.id for c in valuable_sources(cands, 10)] == ["a1", "a2", "b1", "d1"]
+
+
+def test_trained_within_is_the_value_ordered_prefix_that_fits(tmp_path):
+    from slap_bench.io import sha256_file
+    from slap_bench.shortcuts.library import Manifest, trained_within
+
+    manifest = Manifest(tmp_path)
+    for sid, value, steps in (("a", 5.0, 100), ("b", 9.0, 300), ("c", 1.0, 50), ("d", 2.0, 10)):
+        (tmp_path / sid).mkdir()
+        (tmp_path / sid / "policy.pt").write_bytes(sid.encode())
+        manifest.record(sid, {"status": "done", "policy": f"{sid}/policy.pt", "value": value, "env_steps": steps,
+                              "policy_sha256": sha256_file(tmp_path / sid / "policy.pt")})
+    assert trained_within(manifest, None) == {"a", "b", "c", "d"}
+    assert trained_within(manifest, 0) == set()
+    assert trained_within(manifest, 399) == {"b"}  # b (value 9) then a (5) needs 400
+    # The prefix stops at the first shortcut that does not fit, as a smaller budget would have.
+    assert trained_within(manifest, 405) == {"b", "a"}
+    assert trained_within(manifest, 459) == {"b", "a", "d"}
+    assert trained_within(manifest, 460) == {"a", "b", "c", "d"}

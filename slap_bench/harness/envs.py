@@ -33,7 +33,14 @@ def _obstacle_tower(**kwargs: Any) -> System:
     return ObstacleTowerSystem(**kwargs)
 
 
+def _cluttered_drawer(**kwargs: Any) -> System:
+    from slap_bench.tasks.cluttered_drawer.system import ClutteredDrawerSystem
+
+    return ClutteredDrawerSystem(**kwargs)
+
+
 ENVS: dict[str, EnvSpec] = {
     "obstacle2d": EnvSpec("obstacle2d", "SlapObstacle2D-v1", _obstacle2d, {}),
     "obstacle_tower": EnvSpec("obstacle_tower", "SlapObstacleTower-v1", _obstacle_tower, {}),
+    "cluttered_drawer": EnvSpec("cluttered_drawer", "SlapClutteredDrawer-v1", _cluttered_drawer, {}),
 }

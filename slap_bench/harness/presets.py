@@ -89,18 +89,21 @@ def _obstacle_tower() -> dict[str, Preset]:
         ),
         "default": Preset(
             "default",
-            "10 training tasks, paper pruning (N=100, T=300, K=5), gripper kept by shortcut policies (as in the "
-            "reference, whose RL cannot grasp), value-ordered PPO up to 100k steps per shortcut, 1M in all",
+            "Fits 2 CPU cores in under 2 h: 10 training tasks (300 edge simulations per graph), paper pruning "
+            "(N=100, T=300, K=5) from the 12 source nodes with the largest possible saving, gripper kept by "
+            "shortcut policies (as in the reference, whose RL cannot grasp), value-ordered PPO up to 100k steps "
+            "per shortcut, 600k in all",
             SlapConfig(
                 planner=planner,
                 pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
                 ppo=PPOConfig(total_timesteps=100_000, n_envs=4, n_steps=100, batch_size=100),
                 shortcut_horizon=100,
                 max_shortcuts=150,
-                rl_step_budget=1_000_000,
+                rl_step_budget=600_000,
                 train_useless=False,
                 keep_grip=True,
-                max_path_simulations=3_000,
+                max_path_simulations=300,
+                prune_max_sources=12,
             ),
             num_train_tasks=10,
         ),
@@ -122,3 +125,61 @@ def _obstacle_tower() -> dict[str, Preset]:
 
 
 PRESETS: dict[str, dict[str, Preset]] = {"obstacle2d": _obstacle2d(), "obstacle_tower": _obstacle_tower()}
+
+
+def _cluttered_drawer() -> dict[str, Preset]:
+    # Skills take 10-35 steps (Reach ~25, Grasp ~10, Place ~33); t_eval 100 leaves room for slow releases
+    # and bounds the cost of the Reach edges that cannot fit the fingers (they hold still until t_eval).
+    planner = PlannerConfig(max_nodes=1300, t_eval=100, max_expansions_per_node=1, max_replans=5)
+    return {
+        "smoke": Preset(
+            "smoke",
+            "CI-sized: 1 training task, 10 rollouts of 100 steps (K=1), 2 shortcuts x 3k PPO steps",
+            SlapConfig(
+                planner=planner,
+                pruning=PruningConfig(n_rollout=10, t_rollout=100, k_rollout=1),
+                ppo=PPOConfig(total_timesteps=3_000, n_envs=2, n_steps=100, batch_size=50),
+                shortcut_horizon=100,
+                max_shortcuts=2,
+                train_useless=False,
+                keep_grip=True,
+                max_path_simulations=300,
+            ),
+            num_train_tasks=1,
+        ),
+        "default": Preset(
+            "default",
+            "10 training tasks, paper pruning (N=100, T=300, K=5), gripper kept by shortcut policies (the "
+            "reference's 'wiggle' shortcut moves open fingers), value-ordered PPO up to 100k steps per "
+            "shortcut, 600k in all, 300 edge simulations per training graph",
+            SlapConfig(
+                planner=planner,
+                pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
+                ppo=PPOConfig(total_timesteps=100_000, n_envs=4, n_steps=100, batch_size=100),
+                shortcut_horizon=100,
+                max_shortcuts=150,
+                rl_step_budget=600_000,
+                train_useless=False,
+                keep_grip=True,
+                max_path_simulations=300,
+            ),
+            num_train_tasks=10,
+        ),
+        "paper": Preset(
+            "paper",
+            "Paper values: 10 training tasks, N=100, T=300, K=5, PPO batch 16, 100-step shortcut episodes, "
+            "1500 episodes per shortcut (150k steps), lr 3e-4, entropy 0.01, gripper kept",
+            SlapConfig(
+                planner=planner,
+                pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
+                ppo=PPOConfig(total_timesteps=150_000, n_envs=1, n_steps=100, batch_size=16, window=100),
+                shortcut_horizon=100,
+                max_shortcuts=150,
+                keep_grip=True,
+            ),
+            num_train_tasks=10,
+        ),
+    }
+
+
+PRESETS["cluttered_drawer"] = _cluttered_drawer()

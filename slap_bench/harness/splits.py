@@ -71,6 +71,21 @@ SPLITS: dict[str, dict[str, Split]] = {
 }
 
 
+SPLITS["cluttered_drawer"] = {
+    "train": Split("cluttered_drawer", "train", 1, tuple(range(0, 100))),
+    "test": Split("cluttered_drawer", "test", 1, tuple(range(10_000, 10_010))),
+    # More objects (paper Fig. 5): clutter blocks scattered in the drawer, away from T (default 0).
+    "test_clutter": Split("cluttered_drawer", "test_clutter", 1, tuple(range(20_000, 20_010)),
+                          (("num_clutter", 2),)),
+    # Suboptimal abstractions (paper appendix): the Blocking gap threshold drawn from [c1 w, c2 w] at every
+    # perception (a hash of the state: one draw per step, reproducible); nominal is exactly w.
+    "test_noisy_0.75_1": Split("cluttered_drawer", "test_noisy_0.75_1", 1, tuple(range(80_000, 80_010)),
+                               (("blocking_noise", (0.75, 1.0)),)),
+    "test_noisy_1_1.5": Split("cluttered_drawer", "test_noisy_1_1.5", 1, tuple(range(81_000, 81_010)),
+                              (("blocking_noise", (1.0, 1.5)),)),
+}
+
+
 def get_split(env: str, name: str) -> Split:
     if env not in SPLITS:
         raise KeyError(f"no splits for env {env!r}; envs with splits: {sorted(SPLITS)}")

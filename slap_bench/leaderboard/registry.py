@@ -59,6 +59,9 @@ BENCHMARK_ENVS: dict[str, BenchmarkEnv] = {
         "obstacle_tower", "Obstacle Tower", sim_backend="physx_cpu", action_dim=8, max_episode_steps=500
     ),
 }
+BENCHMARK_ENVS["cluttered_drawer"] = BenchmarkEnv(
+    "cluttered_drawer", "Cluttered Drawer", sim_backend="physx_cpu", action_dim=8, max_episode_steps=500
+)
 
 
 @dataclass(frozen=True)

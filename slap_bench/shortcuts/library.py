@@ -169,15 +169,38 @@ class Manifest:
         return True
 
 
-def load_library(root: Path, system: System, net_arch: tuple[int, ...]) -> list[LearnedShortcut]:
-    """Every finished shortcut whose deterministic policy succeeded at least once in training eval."""
+def trained_within(manifest: Manifest, max_env_steps: int | None) -> set[str]:
+    """Ids of the finished shortcuts trained within the first ``max_env_steps`` RL steps (all if None).
+
+    Training goes in value order, so this is the longest value-ordered prefix whose steps fit the budget:
+    the library SLAP would have had with that smaller RL budget.
+    """
+    done = [(sid, e) for sid, e in manifest.entries.items() if manifest.is_done(sid)]
+    if max_env_steps is None:
+        return {sid for sid, _ in done}
+    done.sort(key=lambda item: (-float(item[1].get("value", 0.0)), item[0]))
+    chosen, spent = set(), 0
+    for sid, entry in done:
+        spent += int(entry.get("env_steps", 0))
+        if spent > max_env_steps:
+            break
+        chosen.add(sid)
+    return chosen
+
+
+def load_library(
+    root: Path, system: System, net_arch: tuple[int, ...], max_env_steps: int | None = None
+) -> list[LearnedShortcut]:
+    """Every finished shortcut whose deterministic policy succeeded at least once in training eval
+    (with ``max_env_steps``: only those trained within that RL step budget, see :func:`trained_within`)."""
     if not (root / "manifest.json").exists():
         return []
     manifest = Manifest(root)
     types = read_json(root / "data.json")["object_types"]
+    within = trained_within(manifest, max_env_steps)
     learned = []
     for sid, entry in sorted(manifest.entries.items()):
-        if not manifest.is_done(sid) or entry["eval_success"] <= 0.0:
+        if sid not in within or entry["eval_success"] <= 0.0:
             continue
         objects = [Object(n, types[n]) for n in entry["policy_objects"]]
         obs_dim = sum(system.feature_dim(o.type) for o in objects)
