@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
+from slap_bench.abstractions.system import System
 from slap_bench.harness.method import Method, RunContext, evaluate_planner
-from slap_bench.planning.planner import AbstractPlanner, Episode
+from slap_bench.planning.planner import AbstractPlanner, Episode, PlannerConfig
 
 
 class PurePlanning(Method):
@@ -22,4 +24,10 @@ class PurePlanning(Method):
     ) -> list[Episode]:
         system = ctx.eval_system()
         planner = AbstractPlanner(system, ctx.preset.slap.planner)
-        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress)
+        factory = functools.partial(_planner, config=ctx.preset.slap.planner)
+        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress,
+                                (factory, ctx.eval_system_factory or ctx.system_factory, ctx.workers))
+
+
+def _planner(system: System, config: PlannerConfig) -> AbstractPlanner:
+    return AbstractPlanner(system, config)

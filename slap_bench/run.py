@@ -71,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--task-seeds", nargs="+", type=_seed, default=None, metavar="T",
                         help="evaluate on these task seeds instead of the split")
     parser.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default: runs/)")
-    parser.add_argument("--workers", type=_positive, default=2, help="parallel shortcut-training processes")
+    parser.add_argument("--workers", type=_positive, default=2, help="parallel processes for shortcut training and planner evaluation")
     parser.add_argument("--video", type=int, default=0, metavar="N", help="record the first N episodes to MP4")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     return parser

@@ -283,6 +283,18 @@ def test_every_skill_from_typical_states(tower: ObstacleTowerSystem, tower_env: 
     assert bool(result["success"][0])
 
 
+def test_place_releases_a_heavy_block_that_slipped_in_the_grasp() -> None:
+    # Doubled mass with high friction (the test_heavy split): the block slips down in the fingers and lands
+    # before the hand reaches its waypoint; Place must still let go (it used to hold on until timeout).
+    system = ObstacleTowerSystem(block_mass=1.0, block_friction=1.8)
+    env = system.make_env(1)
+    initial_state(system, env, 40000)
+    for name in ("Unstack(robot, D, C)", "Place(robot, D, table)"):
+        rollout = run_op(system, env, name)
+        assert rollout.reached, (name, rollout.steps)
+        assert rollout.steps <= 45, (name, rollout.steps)
+
+
 def test_grasp_survives_fast_motion(tower: ObstacleTowerSystem, tower_env: ObstacleTowerEnv) -> None:
     initial_state(tower, tower_env, 4)
     op = next(o for o in tower.ground_operators if str(o) == "Pick(robot, T, table)")

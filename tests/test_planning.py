@@ -288,3 +288,27 @@ def test_explore_paths_limit_not_hit(limit):
     g = make_graph(4, [(0, 1, "a"), (0, 2, "b"), (1, 2, "c"), (2, 3, "d")], {3})
     ex = explore_paths(g, 0, (), fixed_costs({"a": 1, "b": 1, "c": 1, "d": 1}), lambda s: s, limit)
     assert ex.simulations == 5 and not ex.truncated
+
+
+def test_parallel_evaluation_gives_the_serial_episodes():
+    import functools
+
+    import numpy as np
+
+    from slap_bench.baselines.pure_planning import _planner
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.harness.method import evaluate_planner
+    from slap_bench.harness.presets import PRESETS
+    from slap_bench.planning.planner import AbstractPlanner
+
+    factory = ENVS["obstacle2d"].system_factory()
+    config = PRESETS["obstacle2d"]["smoke"].slap.planner
+    system = factory()
+    seeds = [10000, 10001, 10002]
+    serial = evaluate_planner(AbstractPlanner(system, config), system, seeds, "pp", progress=False)
+    parallel = evaluate_planner(AbstractPlanner(system, config), system, seeds, "pp", progress=False,
+                                parallel=(functools.partial(_planner, config=config), factory, 2))
+    assert [e.task_seed for e in parallel] == seeds
+    for a, b in zip(serial, parallel, strict=True):
+        assert (a.success, a.plan_length) == (b.success, b.plan_length)
+        assert np.array_equal(np.asarray(a.actions), np.asarray(b.actions))

@@ -51,6 +51,12 @@ class Method(ABC):
         """Run one evaluation episode per task seed."""
 
 
+def _solve_task(job: tuple[Callable[[System], AbstractPlanner], Callable[[], System], int]) -> Episode:
+    planner_factory, system_factory, seed = job
+    system = system_factory()
+    return planner_factory(system).solve(system.make_env(1), seed)
+
+
 def evaluate_planner(
     planner: AbstractPlanner,
     system: System,
@@ -59,8 +65,25 @@ def evaluate_planner(
     video_dir: Path | None = None,
     num_videos: int = 0,
     progress: bool = True,
+    parallel: tuple[Callable[[System], AbstractPlanner], Callable[[], System], int] | None = None,
 ) -> list[Episode]:
-    """Episodes of a planner-based method; the first ``num_videos`` are recorded to ``video_dir``."""
+    """Episodes of a planner-based method; the first ``num_videos`` are recorded to ``video_dir``.
+
+    ``parallel=(planner_factory, system_factory, workers)`` solves the tasks that are not recorded in
+    ``workers`` processes (both factories picklable). Every task gets a fresh env and the planner keeps no
+    state between tasks, so the episodes are the same as in one process."""
+    recorded = task_seeds[:num_videos] if video_dir is not None else []
+    if parallel is not None and parallel[2] > 1 and len(task_seeds) - len(recorded) > 1:
+        import multiprocessing as mp
+
+        planner_factory, system_factory, workers = parallel
+        rest = task_seeds[len(recorded):]
+        episodes = evaluate_planner(planner, system, recorded, label, video_dir, num_videos, progress)
+        with mp.get_context("spawn").Pool(min(workers, len(rest))) as pool:
+            jobs = [(planner_factory, system_factory, seed) for seed in rest]
+            results = pool.imap(_solve_task, jobs)
+            episodes += list(tqdm(results, total=len(rest), desc=f"eval {label}", disable=not progress, leave=False))
+        return episodes
     episodes = []
     for i, seed in enumerate(tqdm(task_seeds, desc=f"eval {label}", disable=not progress, leave=False)):
         record = video_dir is not None and i < num_videos

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -60,7 +61,9 @@ class Slap(Method):
     ) -> list[Episode]:
         system = ctx.eval_system()
         planner = slap.make_planner(system, ctx.preset.slap, self.library_dir(ctx))
-        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress)
+        factory = functools.partial(slap.make_planner, config=ctx.preset.slap, library_dir=self.library_dir(ctx))
+        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress,
+                                (factory, ctx.eval_system_factory or ctx.system_factory, ctx.workers))
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (Slap(), PurePlanning())}

@@ -381,6 +381,7 @@ class PlaceSkill(ArmSkill):
         self.objects = operator.objects
         self.block, self.support = operator.objects[1], operator.objects[2]
         self._set_phase("approach")
+        self.last_tcp_z: float | None = None
         sc = _Scene(state)
         self.spot: np.ndarray | None
         i = sc.index(self.block)
@@ -413,7 +414,14 @@ class PlaceSkill(ArmSkill):
         if self.phase == "descend":
             goal_z = support_top + PLACE_GAP + (sc.pos[i, 2] - sc.bottom[i]) - offset[2]
             goal = np.array([spot[0] - offset[0], spot[1] - offset[1], goal_z])
-            if sc.bottom[i] - support_top < PLACE_GAP + 0.002 and self._arrived(sc, goal, 0.004):
+            low_enough = sc.bottom[i] - support_top < PLACE_GAP + 0.002
+            # A heavy block can slip down in the fingers and land before the hand arrives (the goal then
+            # keeps moving down with the hand, and table friction holds the hand a few mm off in x-y), so
+            # also release once the hand stalls within 1 cm of the spot.
+            stalled = (self.last_tcp_z is not None and abs(sc.tcp[2] - self.last_tcp_z) < 1e-4
+                       and bool(np.linalg.norm(sc.tcp[:2] - goal[:2]) < 0.01))
+            self.last_tcp_z = float(sc.tcp[2])
+            if low_enough and (self._arrived(sc, goal, 0.004) or stalled):
                 self._set_phase("release")
                 self.release_at = sc.tcp.copy()
             else:

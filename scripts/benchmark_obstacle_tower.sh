@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Reproduces the committed Obstacle Tower leaderboard entries: SLAP (one training seed, default preset:
+# under 2 h on 2 CPU cores) and Pure Planning on the test split and the generalization splits (SLAP's
+# shortcuts reused without retraining, through object substitution), the plan-length-vs-RL-steps curve and
+# a video of a SLAP episode. Several hours on 2 CPU cores. Usage: bash scripts/benchmark_obstacle_tower.sh [OUT]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bash "$root/scripts/setup.sh"
+cd "$root"
+out="${1:-runs/bench}"
+py=.venv/bin/python
+$py -m slap_bench.run --method slap pure_planning --env obstacle_tower --preset default --seed 0 --workers 2 \
+  --video 1 --out "$out"
+for split in test_two_obstacles test_four_obstacles test_distractors test_heavy; do
+  $py -m slap_bench.run --method slap pure_planning --env obstacle_tower --preset default --seed 0 \
+    --split "$split" --out "$out"
+done
+library="$out/obstacle_tower/slap/default/seed0/shortcuts"
+$py -m slap_bench.harness.budget_curve --env obstacle_tower --library "$library" \
+  --budgets 0 100000 200000 300000 400000 600000 --out leaderboards/obstacle_tower/plots/slap_budget_curve.csv
+mkdir -p leaderboards/obstacle_tower
+for method in slap pure_planning; do
+  for file in "$out"/obstacle_tower/"$method"/default/results*.json; do
+    name="$(basename "$file" .json)"            # results or results_<split>
+    split="${name#results_}"; [ "$name" = results ] && split=test
+    dest="leaderboards/obstacle_tower/${method}-default-${split}.json"
+    [ -e "$dest" ] && { echo "refusing to overwrite $dest" >&2; exit 2; }
+    $py -m slap_bench.leaderboard certify "$file" --sample 0 -o "$dest"
+  done
+done
+$py -m slap_bench.leaderboard validate leaderboards/obstacle_tower/*.json
+$py -m slap_bench.leaderboard render
