@@ -178,3 +178,23 @@ def test_same_seed_same_results(smoke_run: Path, tmp_path: Path) -> None:
     hashes = [{k: v["policy_sha256"] for k, v in json.loads((root / lib).read_text())["shortcuts"].items()}
               for root in (smoke_run, tmp_path)]
     assert hashes[0] == hashes[1] and hashes[0]
+
+
+def test_budget_curve_evaluates_value_ordered_prefixes(smoke_run: Path, tmp_path: Path) -> None:
+    import csv
+
+    from slap_bench.harness import budget_curve
+
+    library = smoke_run / "obstacle2d" / "slap" / "smoke" / "seed0" / "shortcuts"
+    out = tmp_path / "curve.csv"
+    args = ["--env", "obstacle2d", "--preset", "smoke", "--library", str(library), "--budgets", "0", "100000000",
+            "--task-seeds", "10000", "--out", str(out), "--workers", "1", "--no-progress"]
+    assert budget_curve.main(args) == 0
+    rows = list(csv.DictReader(out.read_text().splitlines()))
+    assert [int(r["budget"]) for r in rows] == [0, 100000000]
+    assert rows[0]["shortcuts"] == "0" and int(rows[0]["rl_env_steps"]) == 0
+    pp = _results(smoke_run, "pure_planning")["runs"][0]["episodes"][0]["plan_length"]
+    assert float(rows[0]["plan_length_mean"]) == pp  # no shortcuts: Pure Planning
+    assert int(rows[1]["shortcuts"]) >= 1 and int(rows[1]["rl_env_steps"]) > 0
+    assert out.with_suffix(".png").stat().st_size > 0
+    assert budget_curve.main(args) == 2  # never overwrites

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import io
 import statistics
 import sys
@@ -32,18 +33,21 @@ FIELDS = ("rl_env_steps", "budget", "shortcuts", "success_rate", "plan_length_me
 
 
 def curve(env: str, preset: str, library: Path, budgets: list[int], task_seeds: list[int], split: str,
-          progress: bool = True) -> list[dict[str, float]]:
+          progress: bool = True, workers: int = 1) -> list[dict[str, float]]:
     """One row per budget: what SLAP reaches on ``task_seeds`` with the shortcuts trained within it."""
     spec = ENVS[env]
     config = PRESETS[env][preset].slap
-    system = spec.system_factory(**dict(get_split(env, split).env_kwargs))()
+    system_factory = spec.system_factory(**dict(get_split(env, split).env_kwargs))
+    system = system_factory()
     manifest = Manifest(library)
     rows = []
     for budget in sorted(budgets):
         kept = trained_within(manifest, budget)
         spent = sum(int(manifest.entries[s].get("env_steps", 0)) for s in kept)
         planner = slap.make_planner(system, config, library, max_rl_steps=budget)
-        episodes = evaluate_planner(planner, system, task_seeds, f"budget {budget}", progress=progress)
+        factory = functools.partial(slap.make_planner, config=config, library_dir=library, max_rl_steps=budget)
+        episodes = evaluate_planner(planner, system, task_seeds, f"budget {budget}", progress=progress,
+                                    parallel=(factory, system_factory, workers))
         lengths = [e.plan_length for e in episodes]
         rows.append({
             "rl_env_steps": spent,
@@ -89,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--split", default="test")
     parser.add_argument("--task-seeds", nargs="+", type=int, default=None)
     parser.add_argument("--out", type=Path, default=None, help="CSV path (default: <library>/budget_curve.csv)")
+    parser.add_argument("--workers", type=int, default=2, help="parallel evaluation processes")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
 
@@ -110,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or args.library / "budget_curve.csv"
     if out.exists():
         return fail(f"{out} exists; pass another --out")
-    rows = curve(args.env, args.preset, args.library, args.budgets, task_seeds, args.split, not args.no_progress)
+    rows = curve(args.env, args.preset, args.library, args.budgets, task_seeds, args.split, not args.no_progress,
+                 args.workers)
     text = io.StringIO()
     writer = csv.DictWriter(text, fieldnames=FIELDS)
     writer.writeheader()
