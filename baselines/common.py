@@ -16,7 +16,7 @@ import json
 import random
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, is_dataclass
+from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +24,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from slap_bench.abstractions.structs import Object, ObjectCentricState
+from slap_bench.abstractions.structs import Object, ObjectCentricState, to_numpy
 from slap_bench.abstractions.system import SlapEnv, System
 from slap_bench.harness.video import VideoRecorder
 from slap_bench.io import CorruptFileError, atomic_write_bytes, atomic_write_json, sha256_bytes, sha256_file
@@ -46,9 +46,18 @@ def task_observation(state: ObjectCentricState, objects: Sequence[Object]) -> np
     return state.projection(objects)[0]
 
 
-def hold_action(system: System) -> np.ndarray:
-    """The env action of a no-op: the centre of the action box (zero deltas, grip unchanged in 2-D)."""
-    return scale_action(system, np.zeros(system.action_space.shape[0]))
+def hold_action(system: System, state: ObjectCentricState | None = None) -> np.ndarray:
+    """The env action of a no-op: the centre of the action box (zero deltas, grip unchanged in 2-D).
+
+    With ``state`` (for envs whose gripper command is absolute, e.g. ManiSkill's Panda, where the centre
+    would half-close the fingers and drop a held block), the gripper dimension (the last) is the robot's
+    ``grip`` feature instead: the command that keeps the current hold state (as SLAP's ``keep_grip``).
+    """
+    action = scale_action(system, np.zeros(system.action_space.shape[0]))
+    robots = [o for o in system.objects if o.type == system.robot_type]
+    if state is not None and robots and "grip" in system.feature_names.get(system.robot_type, ()):
+        action[-1] = float(np.asarray(to_numpy(state.get(robots[0], "grip"))).reshape(-1)[0])
+    return action
 
 
 def env_success(env: SlapEnv) -> bool:
@@ -224,10 +233,16 @@ def replay_actions(system: System, task_seed: int, actions: np.ndarray) -> tuple
 
 
 # ---- configs, fingerprints and the model store ------------------------------------------------------
+# Marks a config field added after results were published: left out of records and fingerprints while it
+# has its default, so earlier models and results files stay valid (as SlapConfig.data_fingerprint does).
+OMIT_IF_DEFAULT = {"omit_if_default": True}
+
+
 def plain(obj: Any) -> Any:
     """JSON-ready copy of a (nested) dataclass config."""
     if is_dataclass(obj) and not isinstance(obj, type):
-        return {k: plain(v) for k, v in asdict(obj).items()}
+        skip = {f.name for f in fields(obj) if f.metadata.get("omit_if_default") and getattr(obj, f.name) == f.default}
+        return {f.name: plain(getattr(obj, f.name)) for f in fields(obj) if f.name not in skip}
     if isinstance(obj, dict):
         return {str(k): plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

@@ -44,11 +44,13 @@ def feasible_mask(system: System, atoms: frozenset) -> np.ndarray:
     return np.array([op.applicable(atoms) for op in system.ground_operators], dtype=bool)
 
 
-def run_skill(system: System, op: GroundOperator, state: ObjectCentricState, step: StepFn, cap: int) -> SkillOutcome:
-    """Execute the skill of ``op`` from ``state`` (see the module docstring)."""
+def run_skill(system: System, op: GroundOperator, state: ObjectCentricState, step: StepFn, cap: int,
+              noop_keeps_grip: bool = False) -> SkillOutcome:
+    """Execute the skill of ``op`` from ``state`` (see the module docstring); ``noop_keeps_grip``: the no-op
+    keeps the gripper command of the hold state (:func:`~slap_bench.baselines.common.hold_action`)."""
     atoms = system.abstract(state)[0]
     if not op.applicable(atoms):
-        state, success, out = step(hold_action(system), noop_label(op))
+        state, success, out = step(hold_action(system, state if noop_keeps_grip else None), noop_label(op))
         return SkillOutcome(state, 1, False, False, success, out)
     target = system.atom_table.to_mask(op.apply(atoms))
     controller = SkillController(system.skill(op.name), op)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ from torch import nn
 from slap_bench.abstractions.structs import ObjectCentricState
 from slap_bench.baselines.base import BaselineMethod
 from slap_bench.baselines.common import (
+    OMIT_IF_DEFAULT,
     CurveLogger,
     EpisodeRunner,
     ModelStore,
@@ -81,14 +82,17 @@ class HRLConfig:
     skill_max_steps: int = 50
     threshold: float = 0.5
     train_episode_steps: int | None = None
+    # an infeasible skill's no-op keeps the grip (envs with an absolute gripper command; hierarchy.run_skill)
+    noop_keeps_grip: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
 
 
 class HRLEnv(TaskEnv):
     """The full task with the paper's augmented action (see the module docstring)."""
 
     def __init__(self, system_factory: Any, task_seeds: list[int], skill_max_steps: int, threshold: float = 0.5,
-                 max_steps: int | None = None):
+                 max_steps: int | None = None, noop_keeps_grip: bool = False):
         super().__init__(system_factory, task_seeds, max_steps)
+        self.noop_keeps_grip = noop_keeps_grip
         self.ops = self.system.ground_operators
         self.low_dim = self.system.action_space.shape[0]
         self.skill_max_steps = skill_max_steps
@@ -106,7 +110,8 @@ class HRLEnv(TaskEnv):
         before = self._t
         kind, arg = decode_hrl_action(action, self.low_dim, self.threshold)
         if kind == "skill":
-            outcome = run_skill(self.system, self.ops[int(arg)], self.state, self.skill_step, self.skill_max_steps)
+            outcome = run_skill(self.system, self.ops[int(arg)], self.state, self.skill_step, self.skill_max_steps,
+                                self.noop_keeps_grip)
             self.state, success = outcome.state, outcome.success
         else:
             self.state, success = self.step_env(scale_action(self.system, np.asarray(arg)))
@@ -131,7 +136,7 @@ class HRLBaseline(BaselineMethod):
         seed_everything(ctx.seed)
         system = ctx.system_factory()
         make = functools.partial(HRLEnv, ctx.system_factory, list(ctx.train_seeds), cfg.skill_max_steps,
-                                 cfg.threshold, cfg.train_episode_steps)
+                                 cfg.threshold, cfg.train_episode_steps, cfg.noop_keeps_grip)
         vec = make_vec_env([make] * cfg.ppo.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.ppo.log_every, system.max_episode_steps, f"{self.name} ({ctx.env_name})")
         monitor = make_monitor(cfg.ppo.total_env_steps, curves)
@@ -168,7 +173,8 @@ class HRLBaseline(BaselineMethod):
                 kind, arg = decode_hrl_action(action, low_dim, cfg.threshold)
                 runner.decision_time_s += time.perf_counter() - started
                 if kind == "skill":
-                    outcome = run_skill(system, ops[int(arg)], runner.state, step, cfg.skill_max_steps)
+                    outcome = run_skill(system, ops[int(arg)], runner.state, step, cfg.skill_max_steps,
+                                        cfg.noop_keeps_grip)
                     runner.end_segment(outcome.reached)
                 else:
                     runner.step(scale_action(system, np.asarray(arg)), "low-level")
@@ -201,6 +207,7 @@ class HRLMaskedConfig:
     ppo: MaskedPPOConfig
     skill_max_steps: int = 50
     train_episode_steps: int | None = None
+    noop_keeps_grip: bool = field(default=False, metadata=OMIT_IF_DEFAULT)  # as HRLConfig's
 
 
 LOW_LEVEL = 0  # choice index of "apply the low-level action"; skill j is choice j + 1
@@ -272,7 +279,8 @@ class HRLMaskedBaseline(BaselineMethod):
                 if c == LOW_LEVEL:
                     state, success = env.step_env(scale_action(system, low[0].numpy()))
                 else:
-                    outcome = run_skill(system, ops[c - 1], state, env.skill_step, cfg.skill_max_steps)
+                    outcome = run_skill(system, ops[c - 1], state, env.skill_step, cfg.skill_max_steps,
+                                        cfg.noop_keeps_grip)
                     state, success = outcome.state, outcome.success
                 done = success or env.out_of_time
                 for k, v in (("obs", obs), ("mask", mask), ("choice", c), ("low", low[0].numpy()),
@@ -346,7 +354,8 @@ class HRLMaskedBaseline(BaselineMethod):
                 if c == LOW_LEVEL:
                     runner.step(scale_action(system, normal.mean[0].numpy()), "low-level")
                 else:
-                    outcome = run_skill(system, ops[c - 1], runner.state, step, cfg.skill_max_steps)
+                    outcome = run_skill(system, ops[c - 1], runner.state, step, cfg.skill_max_steps,
+                                        cfg.noop_keeps_grip)
                     runner.end_segment(outcome.reached)
 
         return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos)

@@ -144,14 +144,194 @@ def _obstacle2d() -> dict[str, dict[str, BaselinePreset]]:
     return out
 
 
+# Training env steps per second from each method's smoke run (curves.csv: env steps / wall clock, 1 env, this
+# 2-core CPU shared with 3-6 other jobs), quoted in the descriptions of the presets of these envs. SAC+HER's
+# own smoke run was starved (nice 10 next to a nice-0 job), so it quotes Abstract HER's SAC + HER rate.
+MEASURED_STEPS_PER_S: dict[str, dict[str, tuple[float, str]]] = {
+    "obstacle_tower": {"ppo": (99, "ppo"), "sac_her": (37, "abstract_her"), "hrl": (98, "hrl"),
+                       "hrl_masked": (95, "hrl_masked"), "sol": (81, "sol"),
+                       "abstract_subgoals": (200, "abstract_subgoals"), "abstract_her": (37, "abstract_her")},
+}
+
+
+def _from_slap_presets(env: str) -> dict[str, dict[str, BaselinePreset]]:
+    """Presets for any env with SLAP presets (``slap_bench/harness/presets.py``), sized by its episode limit
+    ``L`` and SLAP's settings: ``smoke`` trains ~2 episodes' worth of env steps (``2 L``) and uses SLAP's smoke
+    shortcut data; ``default`` fits a few hours here; ``paper`` has the paper's values (appendix "Baselines
+    Details"), with the paper's rules for what depends on the env (PPO rollouts of one episode, SAC+HER's
+    1000 exploration episodes, SLAP's PPO per shortcut for Abstract Subgoals / HER).
+
+    Skills run at most the planner's ``t_eval`` steps (as the planner's edges; Obstacle 2D uses its 50 too), and
+    no-ops keep the grip (``noop_keeps_grip``): a ManiSkill gripper command is absolute, so the action box's
+    centre would half-close the fingers."""
+    from slap_bench.baselines.abstract_goals import AbstractHERConfig, AbstractSubgoalsConfig
+    from slap_bench.baselines.hrl import HRLConfig, HRLMaskedConfig, MaskedPPOConfig
+    from slap_bench.baselines.ppo import PPOBaselineConfig
+    from slap_bench.baselines.sac_her import SACHERConfig
+    from slap_bench.baselines.sb3_utils import SB3PPOConfig, SB3SACConfig
+    from slap_bench.baselines.sol import SOLConfig
+    from slap_bench.harness.envs import ENVS
+
+    slap = PRESETS[env]
+    limit = ENVS[env].system_factory()().max_episode_steps  # builds one system: only the episode limit is read
+    measured = MEASURED_STEPS_PER_S.get(env, {})
+    smoke_steps = 2 * limit
+
+    def rate(method: str, budget: float) -> str:
+        if method not in measured:
+            return "throughput not measured here yet"
+        steps_per_s, source = measured[method]
+        hours = budget / steps_per_s / 3600
+        return (f"measured ~{steps_per_s:.0f} env steps/s ({source} smoke run, 1 env, loaded 2-core CPU): "
+                f"~{hours:.1f} h here at 1 env")
+
+    def preset(method: str, name: str, description: str, config: Any, num_train_tasks: int,
+               shortcut_data: bool = False) -> BaselinePreset:
+        return BaselinePreset(name, description, slap[name].slap, num_train_tasks, method, config, shortcut_data)
+
+    def tasks(name: str) -> int:
+        return slap[name].num_train_tasks
+
+    skill_cap = {name: slap[name].slap.planner.t_eval for name in ("smoke", "default", "paper")}
+    horizon = {name: slap[name].slap.shortcut_horizon for name in ("smoke", "default", "paper")}
+    paper_ppo = slap["paper"].slap.ppo
+    smoke_shortcuts = slap["smoke"].slap.max_shortcuts
+    out: dict[str, dict[str, BaselinePreset]] = {}
+    out["ppo"] = {
+        "smoke": preset("ppo", "smoke", f"CI-sized: {smoke_steps} env steps (2 episodes of {limit}), 1 env, rollout 100, "
+                        "batch 50, 2 epochs, 1 training task",
+                        PPOBaselineConfig(SB3PPOConfig(smoke_steps, n_envs=1, n_steps=100, batch_size=50, n_epochs=2,
+                                                       log_every=limit)), 1),
+        "default": preset("ppo", "default", "5e5 env steps, 2 envs (SubprocVecEnv: one simulator per process), rollout "
+                          f"{limit} (one episode) per env, paper PPO settings otherwise, 100 train-split tasks; "
+                          + rate("ppo", 5e5),
+                          PPOBaselineConfig(SB3PPOConfig(500_000, n_envs=2, n_steps=limit, log_every=limit * 10)), 100),
+        "paper": preset("ppo", "paper", "Paper values: 1e6 env steps, batch 16, lr 3e-4, 10 epochs, gamma 0.99, entropy "
+                        f"0.05, 64-64 tanh, rollout = episode length ({limit}) x 4 envs (SubprocVecEnv), 100 train-split "
+                        "tasks; " + rate("ppo", 1e6),
+                        PPOBaselineConfig(SB3PPOConfig(1_000_000, n_envs=4, n_steps=limit, log_every=limit * 20)), 100),
+    }
+    out["sac_her"] = {
+        "smoke": preset("sac_her", "smoke", f"CI-sized: {smoke_steps} env steps, {limit} random steps first (one episode: "
+                        "HER samples only finished episodes), buffer 10k, batch 32, 1 training task (goal state from a "
+                        "Pure Planning solution of it)",
+                        SACHERConfig(SB3SACConfig(smoke_steps, buffer_size=10_000, batch_size=32, learning_starts=limit,
+                                                  log_every=limit)), 1),
+        "default": preset("sac_her", "default", f"2e5 env steps, 10k random steps first ({10_000 // limit} episodes), "
+                          "paper SAC+HER settings otherwise; " + rate("sac_her", 2e5),
+                          SACHERConfig(SB3SACConfig(200_000, learning_starts=10_000, log_every=limit * 10)), 100),
+        "paper": preset("sac_her", "paper", "Paper values: 1e6 env steps, lr 3e-4, buffer 1e6, batch 16, tau 0.005, "
+                        "256-256, HER future with 4 sampled goals (ratio 0.8), exploration phase 1000 episodes "
+                        f"({1000 * limit:.0e} random steps), goal radius 0.01, 100 train-split tasks; " + rate("sac_her", 1e6),
+                        SACHERConfig(SB3SACConfig(1_000_000, learning_starts=min(1000 * limit, 1_000_000),
+                                                  log_every=limit * 20)), 100),
+    }
+    out["hrl"] = {
+        "smoke": preset("hrl", "smoke", f"CI-sized: {smoke_steps} env steps, 1 env, rollout 32 decisions, batch 32, "
+                        f"2 epochs, skills <= {skill_cap['smoke']} steps (t_eval), 1 training task",
+                        HRLConfig(SB3PPOConfig(smoke_steps, n_envs=1, n_steps=32, batch_size=32, n_epochs=2,
+                                               log_every=limit), skill_cap["smoke"], noop_keeps_grip=True), 1),
+        "default": preset("hrl", "default", "5e5 env steps, 2 envs (SubprocVecEnv), rollout 100 decisions per env, paper "
+                          f"PPO settings otherwise, skills <= {skill_cap['default']} steps; " + rate("hrl", 5e5),
+                          HRLConfig(SB3PPOConfig(500_000, n_envs=2, log_every=limit * 10), skill_cap["default"],
+                                    noop_keeps_grip=True), 100),
+        "paper": preset("hrl", "paper", "Paper values: 1e6 env steps, PPO batch 16, lr 3e-4, 10 epochs, gamma 0.99, "
+                        "entropy 0.05, 64-64 tanh, rollout 100 decisions x 4 envs (SubprocVecEnv), activation threshold "
+                        f"0.5, skills <= {skill_cap['paper']} steps (the planner's t_eval; the reference caps PyBullet "
+                        "skills at 200), 100 train-split tasks; " + rate("hrl", 1e6),
+                        HRLConfig(SB3PPOConfig(1_000_000, n_envs=4, log_every=limit * 20), skill_cap["paper"],
+                                  noop_keeps_grip=True), 100),
+    }
+    out["hrl_masked"] = {
+        "smoke": preset("hrl_masked", "smoke", f"CI-sized: {smoke_steps} env steps, rollout 64 decisions, batch 32, "
+                        f"2 epochs, skills <= {skill_cap['smoke']} steps, 1 training task",
+                        HRLMaskedConfig(MaskedPPOConfig(smoke_steps, n_steps=64, batch_size=32, n_epochs=2,
+                                                        log_every=limit), skill_cap["smoke"], noop_keeps_grip=True), 1),
+        "default": preset("hrl_masked", "default", "5e5 env steps, rollout 512 decisions, batch 64, entropy 0.05, "
+                          f"skills <= {skill_cap['default']} steps; " + rate("hrl_masked", 5e5),
+                          HRLMaskedConfig(MaskedPPOConfig(500_000, log_every=limit * 10), skill_cap["default"],
+                                          noop_keeps_grip=True), 100),
+        "paper": preset("hrl_masked", "paper", "HRL's paper budget and PPO values (1e6 env steps, batch 16, lr 3e-4, "
+                        "10 epochs, gamma 0.99, entropy 0.05, 64-64 tanh), rollout 512 decisions, skills <= "
+                        f"{skill_cap['paper']} steps; " + rate("hrl_masked", 1e6),
+                        HRLMaskedConfig(MaskedPPOConfig(1_000_000, batch_size=16, log_every=limit * 20),
+                                        skill_cap["paper"], noop_keeps_grip=True), 100),
+    }
+    out["sol"] = {
+        "smoke": preset("sol", "smoke", f"CI-sized: SLAP smoke shortcut data ({tasks('smoke')} task), {smoke_shortcuts} "
+                        f"options, {smoke_steps} env steps, 256 samples per update, batch 64, 2 epochs",
+                        SOLConfig(smoke_steps, n_steps=256, batch_size=64, n_epochs=2, max_options=smoke_shortcuts,
+                                  log_every=limit, noop_keeps_grip=True), tasks("smoke"), shortcut_data=True),
+        "default": preset("sol", "default", f"SLAP default shortcut data ({tasks('default')} tasks), 1e6 env steps, "
+                          "paper SOL settings otherwise; " + rate("sol", 1e6),
+                          SOLConfig(1_000_000, log_every=limit * 10, noop_keeps_grip=True), tasks("default"),
+                          shortcut_data=True),
+        "paper": preset("sol", "paper", "Paper values: 5e7 env steps (does not fit a 2-core CPU; "
+                        + rate("sol", 5e7) + "), PPO lr 3e-4, gamma 0.995, GAE 0.98, controller entropy 0.01, skills "
+                        "and options <= 100 steps, training episodes 2x the env limit, no controller penalty, SLAP "
+                        f"paper shortcut data ({tasks('paper')} tasks)",
+                        SOLConfig(50_000_000, log_every=limit * 100, noop_keeps_grip=True), tasks("paper"),
+                        shortcut_data=True),
+    }
+    out["abstract_subgoals"] = {
+        "smoke": preset("abstract_subgoals", "smoke", f"CI-sized: SLAP smoke shortcut data, {smoke_shortcuts} shortcuts x "
+                        f"{limit} PPO steps, 1 env, rollout 100, batch 50, 2 epochs, entropy 0.01",
+                        AbstractSubgoalsConfig(SB3PPOConfig(smoke_shortcuts * limit, n_steps=100, batch_size=50,
+                                                            n_epochs=2, ent_coef=0.01, log_every=limit),
+                                               steps_per_shortcut=limit, max_shortcuts=smoke_shortcuts),
+                        tasks("smoke"), shortcut_data=True),
+        "default": preset("abstract_subgoals", "default", "SLAP default shortcut data and PPO (rollout 100 x 2 envs, "
+                          "batch 100, entropy 0.01), 100k steps per shortcut, 6e5 in all (SLAP default's budget); "
+                          + rate("abstract_subgoals", 6e5),
+                          AbstractSubgoalsConfig(SB3PPOConfig(600_000, n_envs=2, n_steps=100, batch_size=100,
+                                                              ent_coef=0.01, log_every=limit * 10),
+                                                 steps_per_shortcut=100_000), tasks("default"), shortcut_data=True),
+        "paper": preset("abstract_subgoals", "paper", f"Paper values (SLAP's PPO): {tasks('paper')} tasks' shortcut data, "
+                        f"{paper_ppo.total_timesteps} steps per shortcut, batch {paper_ppo.batch_size}, lr 3e-4, "
+                        f"entropy 0.01, 1 env, rollout {paper_ppo.n_steps}; per shortcut: "
+                        + rate("abstract_subgoals", paper_ppo.total_timesteps),
+                        AbstractSubgoalsConfig(SB3PPOConfig(10**9, n_steps=paper_ppo.n_steps, batch_size=paper_ppo.batch_size,
+                                                            ent_coef=0.01, log_every=limit * 20),
+                                               steps_per_shortcut=paper_ppo.total_timesteps), tasks("paper"),
+                        shortcut_data=True),
+    }
+    out["abstract_her"] = {
+        "smoke": preset("abstract_her", "smoke", f"CI-sized: SLAP smoke shortcut data, {smoke_shortcuts} shortcuts x "
+                        f"{limit // 2} SAC steps, buffer 1000, 19 relabelled goals per real one (ratio 0.95), batch 32, "
+                        f"{horizon['smoke']} random steps first (one shortcut episode: HER samples only finished ones)",
+                        AbstractHERConfig(SB3SACConfig(smoke_shortcuts * (limit // 2), buffer_size=1_000, batch_size=32,
+                                                       learning_starts=horizon["smoke"], n_sampled_goal=19,
+                                                       log_every=limit // 2),
+                                          steps_per_shortcut=limit // 2, max_shortcuts=smoke_shortcuts),
+                        tasks("smoke"), shortcut_data=True),
+        "default": preset("abstract_her", "default", "SLAP default shortcut data, 50k steps per shortcut, 3e5 in all, "
+                          f"{2 * horizon['default']} random steps first (2 shortcut episodes), paper Abstract HER settings "
+                          "otherwise; " + rate("abstract_her", 3e5),
+                          AbstractHERConfig(SB3SACConfig(300_000, buffer_size=1_000, learning_starts=2 * horizon["default"],
+                                                         n_sampled_goal=19, log_every=limit * 10),
+                                            steps_per_shortcut=50_000), tasks("default"), shortcut_data=True),
+        "paper": preset("abstract_her", "paper", "Paper values: SAC+HER's (lr 3e-4, batch 16, tau 0.005, 256-256) with "
+                        f"buffer 1000 and relabelling ratio 0.95 (19 goals), 2 x {horizon['paper']} random steps first "
+                        f"(reference), {paper_ppo.total_timesteps} steps per shortcut (as SLAP), {tasks('paper')} tasks' "
+                        "shortcut data; per shortcut: " + rate("abstract_her", paper_ppo.total_timesteps),
+                        AbstractHERConfig(SB3SACConfig(10**9, buffer_size=1_000, learning_starts=2 * horizon["paper"],
+                                                       n_sampled_goal=19, log_every=limit * 20),
+                                          steps_per_shortcut=paper_ppo.total_timesteps), tasks("paper"),
+                        shortcut_data=True),
+    }
+    return out
+
+
+# Obstacle 2D keeps its hand-made presets (committed leaderboard results depend on them, verbatim); every
+# other env with SLAP presets gets the derived ones.
 _BUILDERS = {"obstacle2d": _obstacle2d}
 _CACHE: dict[str, dict[str, dict[str, BaselinePreset]]] = {}
 
 
 def baseline_presets(method: str, env: str) -> dict[str, BaselinePreset]:
-    """The presets of ``method`` on ``env`` (empty if it has none there)."""
-    if env not in _BUILDERS:
+    """The presets of ``method`` on ``env`` (empty if it has none there: no SLAP presets for ``env``)."""
+    if env not in _BUILDERS and env not in PRESETS:
         return {}
     if env not in _CACHE:
-        _CACHE[env] = _BUILDERS[env]()
+        _CACHE[env] = _BUILDERS[env]() if env in _BUILDERS else _from_slap_presets(env)
     return _CACHE[env].get(method, {})

@@ -49,35 +49,68 @@ POSITION_FEATURES = ("x", "y", "z")
 
 @dataclass(frozen=True)
 class GoalSpec:
-    """Goal features: ``(object name, feature name)`` pairs, their desired values, and the success radius."""
+    """Goal features: ``(object name, feature name)`` pairs, their desired values, and the success radius.
+    ``reference[i]`` (optional): an object whose same feature is subtracted from feature ``i``, so that a
+    goal relative to an object that moves between tasks (Obstacle Tower's pad) has one desired value."""
 
     features: tuple[tuple[str, str], ...]
     desired: tuple[float, ...]
     tolerance: float = 0.01
+    reference: tuple[str | None, ...] = ()
 
     def achieved(self, state: ObjectCentricState) -> np.ndarray:
-        return np.array([float(state.get(state.object(o), f)[0]) for o, f in self.features], dtype=np.float32)
+        def value(name: str, feature: str) -> float:
+            return float(state.get(state.object(name), feature)[0])
+
+        refs = self.reference or (None,) * len(self.features)
+        return np.array([value(o, f) - (0.0 if r is None else value(r, f)) for (o, f), r in zip(self.features, refs, strict=True)],
+                        dtype=np.float32)
+
+    def record(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"features": [list(f) for f in self.features], "desired": list(self.desired),
+                               "tolerance": self.tolerance}
+        if any(r is not None for r in self.reference):
+            out["reference"] = list(self.reference)
+        return out
+
+    @classmethod
+    def from_record(cls, data: dict[str, Any]) -> GoalSpec:
+        return cls(tuple(tuple(f) for f in data["features"]), tuple(data["desired"]), data["tolerance"],
+                   tuple(data.get("reference", ())))
 
 
 def derive_goal_spec(system: System, task_seed: int, planner_config: Any, tolerance: float = 0.01) -> GoalSpec:
     """``system.her_goal()`` if the system defines it; else the positions of the non-robot objects of the
-    goal atoms, with desired values from the goal state Pure Planning reaches on ``task_seed``."""
+    goal atoms, with desired values from the goal state Pure Planning reaches on ``task_seed``. In a goal
+    atom that relates two objects with positions (``On(T, target)`` in Obstacle Tower, whose pad moves
+    between tasks) the first is taken relative to the last; objects without features (Obstacle 2D's fixed
+    region) give absolute positions."""
     own = getattr(system, "her_goal", None)
     if callable(own):
         return own()
     from slap_bench.planning.planner import AbstractPlanner
 
-    objects = sorted({o for atom in system.goal() for o in atom.objects
-                      if o.type != system.robot_type and system.feature_dim(o.type) > 0})
-    features = tuple((o.name, f) for o in objects for f in system.feature_names[o.type] if f in POSITION_FEATURES)
+    def positioned(o: Any) -> bool:
+        return o.type != system.robot_type and system.feature_dim(o.type) > 0
+
+    relative: dict[Any, Any] = {}
+    for atom in sorted(system.goal()):
+        objs = [o for o in atom.objects if positioned(o)]
+        if len(objs) >= 2 and objs[0] not in relative:
+            relative[objs[0]] = objs[-1]
+    references = set(relative.values()) - set(relative)  # the reference itself is no goal feature
+    objects = sorted({o for atom in system.goal() for o in atom.objects if positioned(o)} - references)
+    pairs = [(o, f) for o in objects for f in system.feature_names[o.type] if f in POSITION_FEATURES]
+    features = tuple((o.name, f) for o, f in pairs)
     if not features:
         raise ValueError(f"{system.name}: no positional goal features; define System.her_goal()")
+    reference = tuple(relative[o].name if o in relative else None for o, _ in pairs) if relative else ()
     env = system.make_env(1)
     episode = AbstractPlanner(system, planner_config).solve(env, task_seed)
     if not episode.success:
         raise ValueError(f"{system.name}: Pure Planning did not solve task {task_seed}; define System.her_goal()")
-    spec = GoalSpec(features, (0.0,) * len(features), tolerance)
-    return GoalSpec(features, tuple(float(v) for v in spec.achieved(system.perceive(env))), tolerance)
+    spec = GoalSpec(features, (0.0,) * len(features), tolerance, reference)
+    return GoalSpec(features, tuple(float(v) for v in spec.achieved(system.perceive(env))), tolerance, reference)
 
 
 def goal_reward(achieved: np.ndarray, desired: np.ndarray, tolerance: float) -> np.ndarray:
@@ -154,6 +187,9 @@ class SACHERBaseline(BaselineMethod):
         cfg: SACHERConfig = self.config(ctx)
         seed_everything(ctx.seed)
         system = ctx.system_factory()
+        episode = cfg.train_episode_steps or system.max_episode_steps
+        if cfg.sac.learning_starts < episode:  # SB3's HER buffer cannot sample before an episode has ended
+            raise ValueError(f"learning_starts={cfg.sac.learning_starts} < the training episode length {episode}")
         goal = derive_goal_spec(system, ctx.train_seeds[0], ctx.preset.slap.planner, cfg.tolerance)
         vec = make_vec_env([functools.partial(HerTaskEnv, ctx.system_factory, list(ctx.train_seeds), goal,
                                               cfg.train_episode_steps)])
@@ -165,8 +201,7 @@ class SACHERBaseline(BaselineMethod):
         curves.close(monitor.env_steps)
         report = train_summary(monitor, curves)
         meta = {"obs_dim": observation_dim(system), "act_dim": int(system.action_space.shape[0]),
-                "goal": {"features": [list(f) for f in goal.features], "desired": list(goal.desired),
-                         "tolerance": goal.tolerance}}
+                "goal": goal.record()}
         report["goal"] = meta["goal"]
         return {"policy.pt": model.policy}, report, meta
 
@@ -178,8 +213,7 @@ class SACHERBaseline(BaselineMethod):
         if observation_dim(system) != meta["obs_dim"]:
             return mismatch_episodes(task_seeds, system.max_episode_steps,
                                      f"policy observes {meta['obs_dim']} features, this env has {observation_dim(system)}")
-        goal = GoalSpec(tuple(tuple(f) for f in meta["goal"]["features"]), tuple(meta["goal"]["desired"]),
-                        meta["goal"]["tolerance"])
+        goal = GoalSpec.from_record(meta["goal"])
         objects = feature_objects(system)
         g = gym.spaces.Box(-np.inf, np.inf, shape=(len(goal.features),), dtype=np.float32)
         space = gym.spaces.Dict({"observation": gym.spaces.Box(-np.inf, np.inf, shape=(meta["obs_dim"],),

@@ -1,8 +1,10 @@
 """SLAP's shortcut data for the baselines that use it (SOL, Abstract Subgoals, Abstract HER).
 
 The data is SLAP's own when a SLAP run with the same preset and seed exists in the same output folder (the
-settings fingerprint must match); otherwise it is made exactly as SLAP makes it (:func:`~slap_bench.shortcuts.candidates.collect_candidates` on the
-training tasks, then random-rollout pruning with the preset's ``PruningConfig``) and saved in SLAP's format
+settings fingerprint must match), or another baseline's of the same preset and seed there (they make the same
+data); otherwise it is made exactly as SLAP makes it (:func:`~slap_bench.shortcuts.candidates.collect_candidates` on the
+training tasks with SLAP's ``max_path_simulations`` cap, then random-rollout pruning with the preset's
+``PruningConfig`` from SLAP's ``prune_max_sources`` most valuable sources) and saved in SLAP's format
 (``data.json`` + ``start_states.npz``) under ``<run>/shortcut_data``; a rerun with the same settings loads it.
 A baseline config may instead name a SLAP run's ``shortcuts/`` folder (``slap_data``) to reuse its data.
 The shortcuts a baseline learns are SLAP's training list: the pruned candidates in order of estimated value,
@@ -21,7 +23,7 @@ from slap_bench.io import sha256_file
 from slap_bench.shortcuts.candidates import ShortcutCandidate, collect_candidates
 from slap_bench.shortcuts.library import load_candidates, save_candidates
 from slap_bench.shortcuts.pruning import parallel_rollout_hits, prune
-from slap_bench.slap import SlapConfig, shortcut_value
+from slap_bench.slap import SlapConfig, shortcut_value, valuable_sources
 
 
 @dataclass
@@ -54,6 +56,22 @@ def slap_run_data(ctx: RunContext) -> Path | None:
     return root if (root / "data.json").is_file() and (root / "start_states.npz").is_file() else None
 
 
+def sibling_data(ctx: RunContext, fingerprint: str) -> Path | None:
+    """Shortcut data with this fingerprint that SLAP or another baseline already made for the same preset and
+    seed in the same output folder (SLAP's first), so that SOL and the Abstract baselines make it once."""
+    env_dir = ctx.out_dir.parent.parent.parent
+    found = [p for p in [slap_run_data(ctx)] if p is not None]
+    found += sorted(p for p in env_dir.glob(f"*/{ctx.preset.name}/{ctx.out_dir.name}/shortcut_data")
+                    if p != ctx.out_dir / "shortcut_data" and (p / "start_states.npz").is_file())
+    for root in found:
+        try:
+            if json.loads((root / "data.json").read_text()).get("fingerprint") == fingerprint:
+                return root
+        except (OSError, json.JSONDecodeError):
+            continue  # being written or damaged: make our own
+    return None
+
+
 def shortcut_data(ctx: RunContext, config: SlapConfig, max_shortcuts: int | None = None,
                   slap_data: str | None = None) -> ShortcutData:
     """Load (or make and save) the shortcut data of this run's training tasks; see the module docstring."""
@@ -64,23 +82,23 @@ def shortcut_data(ctx: RunContext, config: SlapConfig, max_shortcuts: int | None
     else:
         root = ctx.out_dir / "shortcut_data"
         fingerprint = config.data_fingerprint(list(ctx.train_seeds), ctx.seed)
-        slap_root = slap_run_data(ctx)
-        if not (root / "data.json").exists() and slap_root is not None and \
-                json.loads((slap_root / "data.json").read_text()).get("fingerprint") == fingerprint:
-            root = slap_root  # SLAP made exactly this data in this output folder already: reuse it
+        shared = None if (root / "data.json").exists() else sibling_data(ctx, fingerprint)
+        if shared is not None:
+            root = shared  # SLAP or a sibling baseline made exactly this data in this output folder: reuse it
         data_file = root / "data.json"
         if data_file.exists() and json.loads(data_file.read_text()).get("fingerprint") != fingerprint:
             raise FileExistsError(f"{root} holds shortcut data made with other settings; use another --out or delete it")
         if not data_file.exists():
             system = ctx.system_factory()
             started = time.perf_counter()
-            collected = collect_candidates(system, list(ctx.train_seeds), config.planner.t_eval, config.planner.max_nodes)
+            collected = collect_candidates(system, list(ctx.train_seeds), config.planner.t_eval, config.planner.max_nodes,
+                                           config.max_path_simulations)
             wall = {"collect": time.perf_counter() - started}
             steps = {"collect": collected.env_steps}
             started = time.perf_counter()
             pruning = replace(config.pruning, keep_grip=config.keep_grip)
-            hits, steps["prune"] = parallel_rollout_hits(ctx.system_factory, collected.candidates, pruning, ctx.seed,
-                                                         ctx.workers)
+            to_roll = valuable_sources(collected.candidates, config.prune_max_sources)  # as SLAP prunes
+            hits, steps["prune"] = parallel_rollout_hits(ctx.system_factory, to_roll, pruning, ctx.seed, ctx.workers)
             wall["prune"] = time.perf_counter() - started
             kept = {c.id for c in prune(collected.candidates, hits, config.pruning.k_rollout)}
             save_candidates(root, collected.candidates, kept,

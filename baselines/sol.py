@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +43,7 @@ from slap_bench.abstractions.structs import AbstractState, ObjectCentricState
 from slap_bench.abstractions.system import System
 from slap_bench.baselines.base import BaselineMethod
 from slap_bench.baselines.common import (
+    OMIT_IF_DEFAULT,
     CurveLogger,
     EpisodeRunner,
     ModelStore,
@@ -93,6 +94,8 @@ class SOLConfig:
     mask_infeasible: bool = False  # True: mask skills without preconditions (and options off their source)
     slap_data: str | None = None  # a SLAP run's shortcuts/ folder to take the shortcut data from
     log_every: int = 10_000
+    # no-ops (infeasible skills, options off their source) keep the grip: envs with an absolute gripper command
+    noop_keeps_grip: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
 
 
 @dataclass(frozen=True)
@@ -296,13 +299,14 @@ class SOLAgent:
             steps = 0
             if option is None:
                 outcome = run_skill(system, self.ops[choice], state, lambda a, label: step(a, label, None),
-                                    cfg.skill_max_steps)
+                                    cfg.skill_max_steps, cfg.noop_keeps_grip)
                 state, success, out, steps = outcome.state, outcome.success, outcome.out_of_time, outcome.steps
                 reached = outcome.reached
             else:
                 spec = self.options[option]
                 if cfg.option_initiation == "source" and atoms != spec.source:
-                    state, success, out = step(hold_action(system), f"noop[{spec.label}]", None)
+                    noop = hold_action(system, state if cfg.noop_keeps_grip else None)
+                    state, success, out = step(noop, f"noop[{spec.label}]", None)
                     steps, reached = 1, False
                 else:
                     state, success, out, steps, reached = self._run_option(option, state, step, stochastic, buffer)

@@ -9,15 +9,19 @@ bash "$root/scripts/setup.sh"
 cd "$root"
 out="${1:-runs/bench}"
 py=.venv/bin/python
-$py -m slap_bench.run --method slap pure_planning --env obstacle_tower --preset default --seed 0 --workers 2 \
-  --video 1 --out "$out"
+$py -m slap_bench.run --method slap pure_planning --env obstacle_tower --preset default --seed 0 --workers 4 \
+  --out "$out"
 for split in test_two_obstacles test_four_obstacles test_distractors test_heavy; do
-  $py -m slap_bench.run --method slap pure_planning --env obstacle_tower --preset default --seed 0 \
+  $py -m slap_bench.run --method slap pure_planning --env obstacle_tower --preset default --seed 0 --workers 4 \
     --split "$split" --out "$out"
 done
 library="$out/obstacle_tower/slap/default/seed0/shortcuts"
+# Video of one test task (10003: the knock-the-tower-over shortcut) from a copy of the trained library.
+mkdir -p "$out/video/obstacle_tower/slap/default/seed0" && cp -r "$library" "$out/video/obstacle_tower/slap/default/seed0/"
+$py -m slap_bench.run --method slap --env obstacle_tower --preset default --task-seeds 10003 --video 1 --workers 1 \
+  --out "$out/video"
 $py -m slap_bench.harness.budget_curve --env obstacle_tower --library "$library" \
-  --budgets 0 100000 200000 300000 400000 600000 --out leaderboards/obstacle_tower/plots/slap_budget_curve.csv
+  --budgets 0 100000 200000 400000 --out leaderboards/obstacle_tower/plots/slap_budget_curve.csv
 mkdir -p leaderboards/obstacle_tower
 for method in slap pure_planning; do
   for file in "$out"/obstacle_tower/"$method"/default/results*.json; do

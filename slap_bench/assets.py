@@ -32,6 +32,7 @@ import json
 import os
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
 from collections.abc import Iterator, Sequence
@@ -61,7 +62,11 @@ SHIPPED_DIR = Path(__file__).resolve().parents[1] / "assets" / "cleanup_table"
 ENV_VAR = "SLAP_BENCH_ASSET_DIR"
 REGISTRY_VERSION = 1
 SUPPORTED_SUFFIXES = (".glb", ".gltf", ".obj", ".stl", ".ply", ".off")
-DEFAULT_SIZE = 0.065  # m: largest extent of a normalized toy (its narrow axis stays well inside the 8 cm grasp)
+DEFAULT_SIZE = (
+    0.065  # m: largest extent of a normalized toy (its narrow axis stays well inside the 8 cm grasp)
+)
+WELD_DIST = 5e-4  # m: coacd hull vertices closer than this are merged
+MIN_PART_VOLUME = 1e-10  # m^3: smaller convex parts are dropped
 MIN_EXTENT = 1e-4  # relative to the largest extent: flatter than this is a degenerate (planar) mesh
 MAX_SOURCE_FACES = 200_000
 NAME_RE = re.compile(r"^[a-z][a-z0-9_]{0,31}$")
@@ -125,7 +130,9 @@ def load_source_mesh(path: str | Path) -> tuple[trimesh.Trimesh, str]:
         raise AssetError(f"mesh file not found: {path}")
     suffix = path.suffix.lower()
     if suffix not in SUPPORTED_SUFFIXES:
-        raise AssetError(f"unsupported mesh format {suffix!r} ({path}); supported: {', '.join(SUPPORTED_SUFFIXES)}")
+        raise AssetError(
+            f"unsupported mesh format {suffix!r} ({path}); supported: {', '.join(SUPPORTED_SUFFIXES)}"
+        )
     data = path.read_bytes()
     try:
         loaded = trimesh.load(io.BytesIO(data), file_type=suffix[1:], force="mesh", process=True)
@@ -139,7 +146,9 @@ def load_source_mesh(path: str | Path) -> tuple[trimesh.Trimesh, str]:
 
 def check_mesh(mesh: trimesh.Trimesh, label: str) -> None:
     if len(mesh.faces) > MAX_SOURCE_FACES:
-        raise AssetError(f"{label} has {len(mesh.faces)} faces; at most {MAX_SOURCE_FACES} (decimate it first)")
+        raise AssetError(
+            f"{label} has {len(mesh.faces)} faces; at most {MAX_SOURCE_FACES} (decimate it first)"
+        )
     if not np.isfinite(mesh.vertices).all():
         raise AssetError(f"{label} has non-finite vertex coordinates")
     extents = mesh.extents
@@ -174,11 +183,44 @@ def convexify(mesh: trimesh.Trimesh, params: CoacdParams) -> list[trimesh.Trimes
         max_ch_vertex=params.max_ch_vertex,
         seed=params.seed,
     )
-    hulls = [trimesh.Trimesh(v, f, process=True).convex_hull for v, f in parts]
-    hulls = [h for h in hulls if h.volume > 1e-12]
+    hulls = [_weld_hull(np.asarray(v, dtype=np.float64)) for v, _ in parts]
+    hulls = [h for h in hulls if h is not None]
     if not hulls:
         raise AssetError("coacd returned no convex part with volume")
     return hulls
+
+
+def _weld_hull(points: np.ndarray) -> trimesh.Trimesh | None:
+    """Convex hull of ``points`` after merging vertices closer than ``WELD_DIST`` (PhysX's convex cooking
+    crashes on some hulls with near-duplicate vertices; measured on a coacd part of the car toy)."""
+    kept: list[np.ndarray] = []
+    for p in points:
+        if all(np.linalg.norm(p - q) >= WELD_DIST for q in kept):
+            kept.append(p)
+    if len(kept) < 4:
+        return None
+    try:
+        hull = trimesh.Trimesh(np.array(kept)).convex_hull
+    except Exception:  # qhull: coplanar points
+        return None
+    return hull if hull.volume > MIN_PART_VOLUME else None
+
+
+def check_cooks(collision_path: Path) -> None:
+    """Load the convex parts with SAPIEN in a child process (a bad hull segfaults PhysX, which must not
+    take the caller down); AssetError if that fails or yields no part."""
+    code = (
+        "import sys, sapien; m = sapien.physx.PhysxMaterial(0.5, 0.5, 0.0); "
+        "print(len(sapien.physx.PhysxCollisionShapeConvexMesh.load_multiple(sys.argv[1], [1, 1, 1], m)))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(collision_path)], capture_output=True, text=True, timeout=120
+    )
+    lines = proc.stdout.strip().splitlines()
+    if proc.returncode != 0 or not lines or not lines[-1].isdigit() or int(lines[-1]) == 0:
+        raise AssetError(
+            f"PhysX could not load the convex parts {collision_path} (exit code {proc.returncode})"
+        )
 
 
 # ---- atomic files ----------------------------------------------------------------------------------------
@@ -223,8 +265,9 @@ def _read_registry(directory: Path) -> dict[str, Any]:
     return reg
 
 
-def _write_cache_entry(directory: Path, key: str, visual: trimesh.Trimesh, hulls: list[trimesh.Trimesh],
-                       meta: dict[str, Any]) -> Path:
+def _write_cache_entry(
+    directory: Path, key: str, visual: trimesh.Trimesh, hulls: list[trimesh.Trimesh], meta: dict[str, Any]
+) -> Path:
     """Write ``cache/<key>/`` atomically: built in a temp dir, then renamed into place."""
     final = directory / "cache" / key
     if final.is_dir():
@@ -233,9 +276,12 @@ def _write_cache_entry(directory: Path, key: str, visual: trimesh.Trimesh, hulls
     tmp = Path(tempfile.mkdtemp(prefix=f".{key}.", dir=final.parent))
     try:
         (tmp / "visual.glb").write_bytes(visual.export(file_type="glb"))
-        # separate vertex sets per part, so that the PLY's connected components are the parts
-        (tmp / "collision.ply").write_bytes(trimesh.util.concatenate(hulls).export(file_type="ply"))
+        # separate vertex sets per part, so that the PLY's connected components are the parts; ASCII
+        # because SAPIEN's loader crashed on one binary PLY of the car toy that loads fine as ASCII
+        collision = trimesh.util.concatenate(hulls).export(file_type="ply", encoding="ascii")
+        (tmp / "collision.ply").write_bytes(collision if isinstance(collision, bytes) else collision.encode())
         (tmp / "meta.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+        check_cooks(tmp / "collision.ply")
         os.chmod(tmp, 0o755)  # mkdtemp creates 0700
         try:
             os.rename(tmp, final)
@@ -247,15 +293,25 @@ def _write_cache_entry(directory: Path, key: str, visual: trimesh.Trimesh, hulls
     return final
 
 
-def register_mesh(mesh: trimesh.Trimesh, name: str, kind: str, source: str, source_sha256: str,
-                  directory: Path, params: CoacdParams = CoacdParams(), size: float | None = DEFAULT_SIZE,
-                  force: bool = False) -> tuple[MeshAsset, bool]:
+def register_mesh(
+    mesh: trimesh.Trimesh,
+    name: str,
+    kind: str,
+    source: str,
+    source_sha256: str,
+    directory: Path,
+    params: CoacdParams = CoacdParams(),
+    size: float | None = DEFAULT_SIZE,
+    force: bool = False,
+) -> tuple[MeshAsset, bool]:
     """Normalize (unless ``size`` is None), decompose (unless cached) and register ``mesh`` as ``name``.
 
     Returns the asset and whether coacd ran. A name already registered for other content raises unless
     ``force``; the same content under the same name is a no-op."""
     if not NAME_RE.match(name):
-        raise AssetError(f"invalid mesh name {name!r}: lowercase letters, digits and '_', starting with a letter")
+        raise AssetError(
+            f"invalid mesh name {name!r}: lowercase letters, digits and '_', starting with a letter"
+        )
     if kind not in KINDS:
         raise AssetError(f"invalid kind {kind!r}; valid kinds: {list(KINDS)}")
     key = cache_key(source_sha256, params, size)
@@ -263,9 +319,15 @@ def register_mesh(mesh: trimesh.Trimesh, name: str, kind: str, source: str, sour
         reg = _read_registry(directory)
         old = reg["meshes"].get(name)
         if old is not None and old["key"] != key and not force:
-            raise AssetError(f"mesh name {name!r} is already registered in {directory} for other content "
-                             f"(source {old.get('source')!r}); choose another --name or pass --force")
-        clash = [d for d in asset_dirs() if d.resolve() != directory.resolve() and name in _read_registry(d)["meshes"]]
+            raise AssetError(
+                f"mesh name {name!r} is already registered in {directory} for other content "
+                f"(source {old.get('source')!r}); choose another --name or pass --force"
+            )
+        clash = [
+            d
+            for d in asset_dirs()
+            if d.resolve() != directory.resolve() and name in _read_registry(d)["meshes"]
+        ]
         if clash:
             raise AssetError(f"mesh name {name!r} is already registered in {clash[0]}; choose another --name")
         ran = not (directory / "cache" / key).is_dir()
@@ -285,22 +347,39 @@ def register_mesh(mesh: trimesh.Trimesh, name: str, kind: str, source: str, sour
             }
             _write_cache_entry(directory, key, visual, hulls, meta)
         reg["meshes"][name] = {"kind": kind, "key": key, "source": source}
-        _atomic_write(directory / "registry.json", (json.dumps(reg, indent=1, sort_keys=True) + "\n").encode())
+        _atomic_write(
+            directory / "registry.json", (json.dumps(reg, indent=1, sort_keys=True) + "\n").encode()
+        )
     _ASSET_CACHE.clear()
     return _asset_from(directory, name, reg["meshes"][name]), ran
 
 
-def add_mesh(path: str | Path, name: str, directory: Path | None = None, params: CoacdParams = CoacdParams(),
-             size: float = DEFAULT_SIZE, force: bool = False) -> tuple[MeshAsset, bool]:
+def add_mesh(
+    path: str | Path,
+    name: str,
+    directory: Path | None = None,
+    params: CoacdParams = CoacdParams(),
+    size: float = DEFAULT_SIZE,
+    force: bool = False,
+) -> tuple[MeshAsset, bool]:
     """Add a user's mesh file as toy ``name`` (see the module docstring)."""
     if not (isinstance(size, (int, float)) and 0.01 <= size <= 0.07):
         raise AssetError(f"size must be in [0.01, 0.07] m (the gripper opens 8 cm), got {size!r}")
     mesh, sha = load_source_mesh(path)
-    return register_mesh(mesh, name, "toy", f"file:{Path(path).name}", sha, directory or default_write_dir(),
-                         params, size, force)
+    return register_mesh(
+        mesh,
+        name,
+        "toy",
+        f"file:{Path(path).name}",
+        sha,
+        directory or default_write_dir(),
+        params,
+        size,
+        force,
+    )
 
 
-# ---- lookup -------------------------------------------------------------------------------------------------
+# ---- lookup ------------------------------------------------------------------------------------------
 def default_write_dir() -> Path:
     return Path(os.environ[ENV_VAR]) if os.environ.get(ENV_VAR) else SHIPPED_DIR
 
@@ -351,11 +430,18 @@ def _asset_from(directory: Path, name: str, entry: dict[str, Any]) -> MeshAsset:
     for f in ("visual.glb", "collision.ply"):
         if not (folder / f).is_file():
             raise AssetError(f"mesh {name!r}: {folder / f} is missing")
-    return MeshAsset(name, entry["kind"], entry["key"], folder, tuple(meta["extents"]), float(meta["volume"]),
-                     int(meta["num_parts"]))
+    return MeshAsset(
+        name,
+        entry["kind"],
+        entry["key"],
+        folder,
+        tuple(meta["extents"]),
+        float(meta["volume"]),
+        int(meta["num_parts"]),
+    )
 
 
-# ---- CLI ----------------------------------------------------------------------------------------------------
+# ---- CLI ---------------------------------------------------------------------------------------------
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m slap_bench.assets", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -376,18 +462,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "list":
             for name in available(None):
                 m = get_mesh(name)
-                print(f"{name:16s} {m.kind:6s} parts={m.num_parts:2d} extents={[round(e, 3) for e in m.extents]} "
-                      f"{m.directory}")
+                print(
+                    f"{name:16s} {m.kind:6s} parts={m.num_parts:2d} "
+                    f"extents={[round(e, 3) for e in m.extents]} "
+                    f"{m.directory}"
+                )
             return 0
-        params = CoacdParams(threshold=args.threshold, max_convex_hull=args.max_hulls, resolution=args.resolution,
-                             mcts_iterations=args.mcts_iterations)
+        params = CoacdParams(
+            threshold=args.threshold,
+            max_convex_hull=args.max_hulls,
+            resolution=args.resolution,
+            mcts_iterations=args.mcts_iterations,
+        )
         asset, ran = add_mesh(args.path, args.name, args.asset_dir, params, args.size, args.force)
     except AssetError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     how = "decomposed with coacd" if ran else "reused the cached decomposition"
-    print(f"registered {asset.name!r}: {asset.num_parts} convex parts, extents "
-          f"{[round(e, 4) for e in asset.extents]} m ({how}; {asset.directory})")
+    print(
+        f"registered {asset.name!r}: {asset.num_parts} convex parts, extents "
+        f"{[round(e, 4) for e in asset.extents]} m ({how}; {asset.directory})"
+    )
     return 0
 
 

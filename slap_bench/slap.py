@@ -43,6 +43,9 @@ class SlapConfig:
     keep_grip: bool = False
     stochastic_policies: bool = True  # sample (seeded per start state) instead of taking the mean
     shortcut_attempts: int = 3  # seeded samples of a stochastic shortcut tried per node pair at planning
+    # Seed those samples from the start state (exact simulators) or from the edge alone (PhysX, whose
+    # restores are repeatable but not exact continuations: see PolicyController)
+    policy_seed_from_state: bool = True
     substitution: bool = True
     max_shortcuts: int = 150
     rl_step_budget: int | None = None  # total PPO env steps over all shortcuts (None: no cap)
@@ -254,6 +257,6 @@ def make_planner(
     learned = load_library(library_dir, system, config.ppo.net_arch, max_rl_steps)
     provider = shortcut_provider(
         system, learned, config.substitution, config.keep_grip, system.action_space.shape[0] - 1,
-        config.stochastic_policies, config.shortcut_attempts,
+        config.stochastic_policies, config.shortcut_attempts, config.policy_seed_from_state,
     )
     return AbstractPlanner(system, config.planner, provider)

@@ -121,11 +121,11 @@ def test_drawer_is_an_open_prismatic_articulation(drawer: ClutteredDrawerSystem,
     assert np.allclose([float(state.get(DRAWER, f)[0]) for f in "xyz"], [*drawer_centre_xy(0.25, 0.0), DRAWER_FLOOR_Z],
                        atol=2e-3)
     # the drawer_open kwarg moves the drawer and its contents (blocks are sampled relative to it)
-    system = ClutteredDrawerSystem(drawer_open=0.22)
+    system = ClutteredDrawerSystem(drawer_open=0.23)
     env = system.make_env(1)
     s = initial_state(system, env, 0)
-    assert abs(float(env.cabinet.qpos[0, 0]) - 0.22) < 2e-3
-    assert s[0] - initial_state(drawer, drawer_env, 0)[0] == pytest.approx(0.03, abs=2e-3)
+    assert abs(float(env.cabinet.qpos[0, 0]) - 0.23) < 2e-3
+    assert s[0] - initial_state(drawer, drawer_env, 0)[0] == pytest.approx(0.02, abs=2e-3)
     assert a("On", T, DRAWER) in atoms_of(system, s)
 
 
@@ -149,7 +149,7 @@ def test_reset_is_deterministic_per_seed(drawer: ClutteredDrawerSystem, drawer_e
     [
         ({"num_clutter": 4}, r"num_clutter must be an integer in \[0, 3\], got 4"),
         ({"num_clutter": 1.0}, r"num_clutter .* got 1.0"),
-        ({"drawer_open": 0.5}, r"drawer_open must be a number in \[0.2, 0.3\], got 0.5"),
+        ({"drawer_open": 0.5}, r"drawer_open must be a number in \[0.23, 0.3\], got 0.5"),
         ({"cabinet_y": float("nan")}, r"cabinet_y .* got nan"),
         ({"control_mode": "pd_ee_delta_pose"}, r"control_mode must be 'pd_joint_target_delta_pos'"),
         ({"robot_uids": "panda"}, r"robot_uids must be 'panda_slap_tower'"),
@@ -161,8 +161,10 @@ def test_bad_kwargs_raise(kwargs: dict, match: str) -> None:
 
 
 def test_bad_noise_raises() -> None:
-    with pytest.raises(ValueError, match=r"blocking_noise must be \(c1, c2\) with 0.0 <= c1 <= c2 <= 4.0, got \(2, 1\)"):
-        ClutteredDrawerSystem(blocking_noise=(2, 1))
+    with pytest.raises(ValueError, match=r"0.0 <= noise_low <= noise_high <= 4.0, got noise_low=2, noise_high=1"):
+        ClutteredDrawerSystem(noise_low=2, noise_high=1)
+    with pytest.raises(ValueError, match=r"got noise_low=0.5, noise_high=None"):
+        ClutteredDrawerSystem(noise_low=0.5)
 
 
 def test_clutter_builds_and_never_blocks() -> None:
@@ -221,11 +223,11 @@ def test_noisy_blocking_threshold(drawer: ClutteredDrawerSystem, drawer_env: Clu
     s = initial_state(drawer, drawer_env, 0)
     t = s[0:3]
     gap_03 = _with_block(s, 1, (t[0] + 2 * BLOCK_HALF + 0.03, t[1], BLOCK_Z))  # gap 0.6 w
-    tight = ClutteredDrawerSystem(blocking_noise=(0.5, 0.5))  # threshold exactly w / 2
+    tight = ClutteredDrawerSystem(noise_low=0.5, noise_high=0.5)  # threshold exactly w / 2
     assert a("BlockingFront", B, T) in atoms_of(drawer, gap_03)
     assert a("BlockingFront", B, T) not in atoms_of(tight, gap_03)
     # [0.5 w, w]: a 0.75 w gap blocks for some draws and not others; the draw is a function of the state
-    noisy = ClutteredDrawerSystem(blocking_noise=(0.5, 1.0), noise_seed=3)
+    noisy = ClutteredDrawerSystem(noise_low=0.5, noise_high=1.0, noise_seed=3)
     outcomes = []
     for k in range(40):
         st = _with_block(s, 1, (t[0] + 2 * BLOCK_HALF + 0.0375 + 1e-5 * k, t[1], BLOCK_Z))

@@ -383,3 +383,10 @@ def test_validate_cli_exit_codes(tmp_path: Path, good: dict, capsys: pytest.Capt
     assert f"{bad}: runs[0].episodes[3].plan_length: [plan-length-range]" in out
     assert f"{bad}: runs[0].episodes[3].plan_length: [actions-length]" in out
     assert f"{bad}: INVALID (2 error(s))" in out
+
+
+def test_split_kwargs_compare_as_json() -> None:
+    # A split may hold tuples (e.g. a toy list); a submission holds what JSON reads back: lists.
+    from slap_bench.leaderboard.validate import expected_env_kwargs
+
+    assert expected_env_kwargs("no_such_env", {"toys": ("duck", "bear"), "n": 2}) == {"toys": ["duck", "bear"], "n": 2}

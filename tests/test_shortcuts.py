@@ -318,6 +318,24 @@ def test_policy_controller_stochastic_draws_are_seeded_by_the_start_state(o2d_sy
     assert np.allclose(first[0], scale_action(o2d_system, mean + 0.2 * noise), atol=1e-6)
 
 
+def test_policy_controller_edge_seeded_draws_ignore_the_start_state(o2d_system):
+    # For PhysX, where the planner's simulated start and the real start differ in the last digits.
+    s0, s1 = initial_state(o2d_system, 0), initial_state(o2d_system, 1)
+    mean = np.array([0.0, 0.0, 0.0])
+
+    def noise(start: np.ndarray, label: str, attempt: int = 0) -> np.ndarray:
+        state = o2d_system.state_from_array(start[None])
+        ctrl = PolicyController(o2d_system, GaussianPolicy([mean], std=0.2), [ROBOT], label, attempt=attempt,
+                                seed_from_state=False)
+        ctrl.reset(state)
+        return np.stack([ctrl.act(state) for _ in range(3)])
+
+    first = noise(s0, "shortcut[a]")
+    assert np.array_equal(first, noise(s1, "shortcut[a]"))  # other start state, same draws
+    assert not np.allclose(first, noise(s0, "shortcut[b]"))  # other edge, other draws
+    assert not np.allclose(first, noise(s0, "shortcut[a]", attempt=1))
+
+
 def test_policy_controller_keep_grip(o2d_system):
     start = initial_state(o2d_system, 0)
     start[GRIP_IDX] = -1.0

@@ -44,3 +44,12 @@ ENVS: dict[str, EnvSpec] = {
     "obstacle_tower": EnvSpec("obstacle_tower", "SlapObstacleTower-v1", _obstacle_tower, {}),
     "cluttered_drawer": EnvSpec("cluttered_drawer", "SlapClutteredDrawer-v1", _cluttered_drawer, {}),
 }
+
+
+def _cleanup_table(**kwargs: Any) -> System:
+    from slap_bench.tasks.cleanup_table.system import CleanupTableSystem
+
+    return CleanupTableSystem(**kwargs)
+
+
+ENVS["cleanup_table"] = EnvSpec("cleanup_table", "SlapCleanupTable-v1", _cleanup_table, {})

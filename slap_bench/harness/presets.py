@@ -92,18 +92,19 @@ def _obstacle_tower() -> dict[str, Preset]:
             "Fits 2 CPU cores in under 2 h: 10 training tasks (300 edge simulations per graph), paper pruning "
             "(N=100, T=300, K=5) from the 12 source nodes with the largest possible saving, gripper kept by "
             "shortcut policies (as in the reference, whose RL cannot grasp), value-ordered PPO up to 100k steps "
-            "per shortcut, 600k in all",
+            "per shortcut, 400k in all; shortcut samples seeded per edge (PhysX restores are not exact continuations)",
             SlapConfig(
                 planner=planner,
                 pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
                 ppo=PPOConfig(total_timesteps=100_000, n_envs=4, n_steps=100, batch_size=100),
                 shortcut_horizon=100,
                 max_shortcuts=150,
-                rl_step_budget=600_000,
+                rl_step_budget=400_000,
                 train_useless=False,
                 keep_grip=True,
                 max_path_simulations=300,
                 prune_max_sources=12,
+                policy_seed_from_state=False,
             ),
             num_train_tasks=10,
         ),
@@ -183,3 +184,70 @@ def _cluttered_drawer() -> dict[str, Preset]:
 
 
 PRESETS["cluttered_drawer"] = _cluttered_drawer()
+
+
+def _cleanup_table() -> dict[str, Preset]:
+    # Skills take 5-40 steps (Reach ~20, Grasp ~10, Lift ~6, Drop ~30); t_eval 100 leaves room for a re-grasp.
+    # Default shortcut episodes are 300 steps as in the reference code (a scripted two-pass sweep of all toys
+    # takes ~120 steps); the paper's appendix trains 100-step episodes (paper preset).
+    planner = PlannerConfig(max_nodes=1300, t_eval=100, max_expansions_per_node=1, max_replans=5)
+    # The goal is 16 options deep and every order of the 4 objects is a path: 300 breadth-first edge
+    # simulations (the tower's cap) never reach it, so no candidate would get a value (a saving) to train on.
+    path_simulations = 2000
+    return {
+        "smoke": Preset(
+            "smoke",
+            "CI-sized: 1 training task (2000 edge simulations: enough to reach the goal), 10 rollouts of 100 "
+            "steps (K=1) from the 8 most valuable source nodes, 2 shortcuts x 3k PPO steps",
+            SlapConfig(
+                planner=planner,
+                pruning=PruningConfig(n_rollout=10, t_rollout=100, k_rollout=1),
+                ppo=PPOConfig(total_timesteps=3_000, n_envs=2, n_steps=100, batch_size=50),
+                shortcut_horizon=100,
+                max_shortcuts=2,
+                train_useless=False,
+                keep_grip=True,
+                max_path_simulations=path_simulations,
+                prune_max_sources=8,
+            ),
+            num_train_tasks=1,
+        ),
+        "default": Preset(
+            "default",
+            "10 training tasks (2000 edge simulations per graph), paper pruning (N=100, T=300, K=5) from the 12 "
+            "source nodes with the largest possible saving, gripper kept by shortcut policies (the sweep keeps "
+            "the wiper held), 300-step shortcut episodes, value-ordered PPO up to 100k steps per shortcut, "
+            "600k in all",
+            SlapConfig(
+                planner=planner,
+                pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
+                ppo=PPOConfig(total_timesteps=100_000, n_envs=4, n_steps=300, batch_size=100),
+                shortcut_horizon=300,
+                max_shortcuts=150,
+                rl_step_budget=600_000,
+                train_useless=False,
+                keep_grip=True,
+                max_path_simulations=path_simulations,
+                prune_max_sources=12,
+            ),
+            num_train_tasks=10,
+        ),
+        "paper": Preset(
+            "paper",
+            "Paper values: 10 training tasks, N=100, T=300, K=5, PPO batch 16, 3500 episodes x 100 steps per "
+            "shortcut (350k steps; the reference code's config has 300-step episodes), lr 3e-4, entropy 0.01, "
+            "gripper kept",
+            SlapConfig(
+                planner=planner,
+                pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
+                ppo=PPOConfig(total_timesteps=350_000, n_envs=1, n_steps=100, batch_size=16, window=100),
+                shortcut_horizon=100,
+                max_shortcuts=150,
+                keep_grip=True,
+            ),
+            num_train_tasks=10,
+        ),
+    }
+
+
+PRESETS["cleanup_table"] = _cleanup_table()

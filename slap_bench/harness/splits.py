@@ -77,12 +77,27 @@ SPLITS["cluttered_drawer"] = {
     # More objects (paper Fig. 5): clutter blocks scattered in the drawer, away from T (default 0).
     "test_clutter": Split("cluttered_drawer", "test_clutter", 1, tuple(range(20_000, 20_010)),
                           (("num_clutter", 2),)),
-    # Suboptimal abstractions (paper appendix): the Blocking gap threshold drawn from [c1 w, c2 w] at every
-    # perception (a hash of the state: one draw per step, reproducible); nominal is exactly w.
-    "test_noisy_0.75_1": Split("cluttered_drawer", "test_noisy_0.75_1", 1, tuple(range(80_000, 80_010)),
-                               (("blocking_noise", (0.75, 1.0)),)),
-    "test_noisy_1_1.5": Split("cluttered_drawer", "test_noisy_1_1.5", 1, tuple(range(81_000, 81_010)),
-                              (("blocking_noise", (1.0, 1.5)),)),
+    # Suboptimal abstractions (paper appendix, its four ranges): the Blocking gap threshold drawn from
+    # [c1 w, c2 w] at every perception (a hash of the state: one draw per step, reproducible); nominal is w.
+    "test_noisy_0.5_1": Split("cluttered_drawer", "test_noisy_0.5_1", 1, tuple(range(80_000, 80_010)),
+                              (("noise_low", 0.5), ("noise_high", 1.0))),
+    "test_noisy_0.75_1": Split("cluttered_drawer", "test_noisy_0.75_1", 1, tuple(range(81_000, 81_010)),
+                               (("noise_low", 0.75), ("noise_high", 1.0))),
+    "test_noisy_1_1.5": Split("cluttered_drawer", "test_noisy_1_1.5", 1, tuple(range(82_000, 82_010)),
+                              (("noise_low", 1.0), ("noise_high", 1.5))),
+    "test_noisy_1_2": Split("cluttered_drawer", "test_noisy_1_2", 1, tuple(range(83_000, 83_010)),
+                            (("noise_low", 1.0), ("noise_high", 2.0))),
+}
+
+
+SPLITS["cleanup_table"] = {
+    "train": Split("cleanup_table", "train", 1, tuple(range(0, 100))),
+    "test": Split("cleanup_table", "test", 1, tuple(range(10_000, 10_010))),
+    # Fewer or more toys (paper Fig. 5); the extra toys are the spare meshes (car, bear) never trained on.
+    "test_fewer_toys": Split("cleanup_table", "test_fewer_toys", 1, tuple(range(20_000, 20_010)),
+                             (("num_toys", 2),)),
+    "test_more_toys": Split("cleanup_table", "test_more_toys", 1, tuple(range(30_000, 30_010)),
+                            (("toys", ("duck", "dinosaur", "robot_toy", "car", "bear")),)),
 }
 
 

@@ -62,6 +62,9 @@ BENCHMARK_ENVS: dict[str, BenchmarkEnv] = {
 BENCHMARK_ENVS["cluttered_drawer"] = BenchmarkEnv(
     "cluttered_drawer", "Cluttered Drawer", sim_backend="physx_cpu", action_dim=8, max_episode_steps=500
 )
+BENCHMARK_ENVS["cleanup_table"] = BenchmarkEnv(
+    "cleanup_table", "Cleanup Table", sim_backend="physx_cpu", action_dim=8, max_episode_steps=500
+)
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,7 @@ from __future__ import annotations
 import base64
 import binascii
 import hashlib
+import json
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -132,7 +133,8 @@ def expected_env_kwargs(env: str, split_kwargs: dict[str, Any]) -> dict[str, Any
     from slap_bench.harness.envs import ENVS
 
     defaults = dict(ENVS[env].default_kwargs) if env in ENVS else {}
-    return {**defaults, **split_kwargs}
+    # As a submission stores them: JSON has no tuples (a split's ("toys", ("duck", ...)) reads back as a list).
+    return json.loads(json.dumps({**defaults, **split_kwargs}))
 
 
 def _check(sub: Submission, data: dict[str, Any], rep: Report) -> None:

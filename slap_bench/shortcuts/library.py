@@ -229,6 +229,7 @@ def shortcut_provider(
     grip_index: int = -1,
     stochastic: bool = True,
     attempts: int = 1,
+    seed_from_state: bool = True,
 ) -> Callable[[PlanningGraph], list[Edge]]:
     """Edges for every forward non-adjacent node pair that a learned shortcut matches: exactly, or (with
     ``substitution``) under an object substitution. One shortcut per pair: an exact match wins, then the
@@ -262,7 +263,7 @@ def shortcut_provider(
                 def make(sc: LearnedShortcut = sc, objects: list[Object] = objects, label: str = label,
                          attempt: int = attempt) -> PolicyController:
                     return PolicyController(system, sc.policy, objects, label, keep_grip, grip_index, stochastic,
-                                            attempt)
+                                            attempt, seed_from_state)
 
                 edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id))
         return edges

@@ -122,7 +122,10 @@ class PolicyController:
 
     ``stochastic`` samples from the policy (seeded from the start state and ``attempt``, so repeatable)
     rather than taking its mean: a deterministic policy that runs into a blocked move in a simulator
-    that reverts such moves would repeat it forever.
+    that reverts such moves would repeat it forever. ``seed_from_state=False`` seeds from the label and
+    ``attempt`` only: for simulators whose restores are not exact continuations (PhysX), where the planner's
+    simulated start and the real one differ in the last digits and a state-derived seed would give the
+    real run other draws than the rollout it planned with.
     """
 
     def __init__(
@@ -135,9 +138,11 @@ class PolicyController:
         grip_index: int = -1,
         stochastic: bool = True,
         attempt: int = 0,
+        seed_from_state: bool = True,
     ) -> None:
         self.system = system
         self.attempt = attempt
+        self.seed_from_state = seed_from_state
         self.policy = policy
         self.objects = list(objects)
         self.label = label
@@ -150,7 +155,8 @@ class PolicyController:
     def reset(self, state: ObjectCentricState) -> None:
         self._grip = grip_command(self.system, state)
         obs = observe(state, self.objects)
-        self._rng = np.random.default_rng([state_seed(obs), self.attempt]) if self.stochastic else None
+        key = state_seed(obs) if self.seed_from_state else state_seed(np.frombuffer(self.label.encode(), np.uint8))
+        self._rng = np.random.default_rng([key, self.attempt]) if self.stochastic else None
 
     def act(self, state: ObjectCentricState) -> np.ndarray:
         normalized = policy_action(self.policy, observe(state, self.objects), self._rng)
