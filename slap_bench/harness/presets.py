@@ -92,7 +92,7 @@ def _obstacle_tower() -> dict[str, Preset]:
             "Fits 2 CPU cores in under 2 h: 10 training tasks (300 edge simulations per graph), paper pruning "
             "(N=100, T=300, K=5) from the 12 source nodes with the largest possible saving, gripper kept by "
             "shortcut policies (as in the reference, whose RL cannot grasp), value-ordered PPO up to 100k steps "
-            "per shortcut, 400k in all; shortcut samples seeded per edge (PhysX restores are not exact continuations)",
+            "per shortcut, 400k in all",
             SlapConfig(
                 planner=planner,
                 pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
@@ -104,7 +104,6 @@ def _obstacle_tower() -> dict[str, Preset]:
                 keep_grip=True,
                 max_path_simulations=300,
                 prune_max_sources=12,
-                policy_seed_from_state=False,
             ),
             num_train_tasks=10,
         ),
