@@ -242,6 +242,18 @@ CASES = [
         "abstract-plan-steps",
     ),
     (
+        "restores out of order",
+        _set("runs[0].episodes[6].restore_steps", [5, 0]),
+        "runs[0].episodes[6].restore_steps",
+        "restore-steps",
+    ),
+    (
+        "restore after the last action",
+        _set("runs[0].episodes[6].restore_steps", [0, 10_000]),
+        "runs[0].episodes[6].restore_steps",
+        "restore-steps",
+    ),
+    (
         "shortcuts used",
         _set("runs[0].episodes[0].shortcuts_used", []),
         "runs[0].episodes[0].shortcuts_used",

@@ -346,13 +346,32 @@ def test_action_bound_is_respected(tower: ObstacleTowerSystem, tower_env: Obstac
 
 
 # ---- planning ------------------------------------------------------------------------------------------
-def test_pure_planning_small_tower() -> None:
+def test_pure_planning_small_tower(monkeypatch: pytest.MonkeyPatch) -> None:
     system = ObstacleTowerSystem(num_obstacles=1)
-    planner = AbstractPlanner(system, PlannerConfig(max_nodes=1300, t_eval=150, max_expansions_per_node=1))
-    episode = planner.solve(system.make_env(1), 10_000)
+    config = PlannerConfig(max_nodes=1300, t_eval=150, max_expansions_per_node=1, restore_before_edges=True)
+    episode = AbstractPlanner(system, config).solve(system.make_env(1), 10_000)
     assert episode.success, episode.failure
     assert [s.label.split("(")[0] for s in episode.segments] == ["PickFromTarget", "Place", "Pick", "PlaceInTarget"]
     assert 60 <= episode.plan_length <= 160
+    # restoring the real env before each edge makes every edge repeat its planned simulation exactly
+    assert [s.steps for s in episode.segments] == [s.planned_steps for s in episode.segments]
+    assert episode.restore_steps == np.cumsum([0] + [s.steps for s in episode.segments[:-1]]).tolist()
+    # the certificate replays the actions with the same restores
+    from slap_bench.harness.results import episode_record
+    from slap_bench.leaderboard.certificate import replay_episode
+    from slap_bench.leaderboard.schema import EpisodeRecord
+
+    record = EpisodeRecord.model_validate(episode_record(episode))
+    restored_at: list[int] = []
+    original = ObstacleTowerSystem.set_state
+    monkeypatch.setattr(
+        ObstacleTowerSystem, "set_state",
+        lambda self, env, states: (restored_at.append(int(env.unwrapped.elapsed_steps[0]) - 1),
+                                   original(self, env, states))[1],
+    )
+    certified = replay_episode(system, record, system.max_episode_steps)
+    assert certified.passed, certified.failed_checks
+    assert restored_at == episode.restore_steps  # elapsed_steps counts the warm-up step after reset
 
 
 def test_throughput_and_gpu_script_cpu_fallback() -> None:

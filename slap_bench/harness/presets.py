@@ -70,7 +70,10 @@ def _obstacle2d() -> dict[str, Preset]:
 def _obstacle_tower() -> dict[str, Preset]:
     # Skills take 20-35 steps; t_eval leaves room for a re-grasp. One expansion per node: on test task
     # 10000, re-expanding nodes from costlier paths found the same 189-step plan with 34 % more simulation.
-    planner = PlannerConfig(max_nodes=1300, t_eval=150, max_expansions_per_node=1, max_replans=5)
+    # PhysX restores repeat bit for bit but do not continue a run exactly: restore the real env before each
+    # edge so that executing a (chaotic) shortcut repeats its planned simulation (PlannerConfig docs).
+    planner = PlannerConfig(max_nodes=1300, t_eval=150, max_expansions_per_node=1, max_replans=5,
+                            restore_before_edges=True)
     return {
         "smoke": Preset(
             "smoke",
@@ -130,7 +133,8 @@ PRESETS: dict[str, dict[str, Preset]] = {"obstacle2d": _obstacle2d(), "obstacle_
 def _cluttered_drawer() -> dict[str, Preset]:
     # Skills take 10-35 steps (Reach ~25, Grasp ~10, Place ~33); t_eval 100 leaves room for slow releases
     # and bounds the cost of the Reach edges that cannot fit the fingers (they hold still until t_eval).
-    planner = PlannerConfig(max_nodes=1300, t_eval=100, max_expansions_per_node=1, max_replans=5)
+    planner = PlannerConfig(max_nodes=1300, t_eval=100, max_expansions_per_node=1, max_replans=5,
+                            restore_before_edges=True)  # see _obstacle_tower
     return {
         "smoke": Preset(
             "smoke",
@@ -189,7 +193,8 @@ def _cleanup_table() -> dict[str, Preset]:
     # Skills take 5-40 steps (Reach ~20, Grasp ~10, Lift ~6, Drop ~30); t_eval 100 leaves room for a re-grasp.
     # Default shortcut episodes are 300 steps as in the reference code (a scripted two-pass sweep of all toys
     # takes ~120 steps); the paper's appendix trains 100-step episodes (paper preset).
-    planner = PlannerConfig(max_nodes=1300, t_eval=100, max_expansions_per_node=1, max_replans=5)
+    planner = PlannerConfig(max_nodes=1300, t_eval=100, max_expansions_per_node=1, max_replans=5,
+                            restore_before_edges=True)  # see _obstacle_tower
     # The goal is 16 options deep and every order of the 4 objects is a path: 300 breadth-first edge
     # simulations (the tower's cap) never reach it, so no candidate would get a value (a saving) to train on.
     path_simulations = 2000

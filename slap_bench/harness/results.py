@@ -61,6 +61,7 @@ def episode_record(episode: Episode) -> dict[str, Any]:
         ],
         "shortcuts_used": episode.shortcuts_used,
         "failure": episode.failure,
+        **({"restore_steps": list(episode.restore_steps)} if episode.restore_steps else {}),
         "actions_sha256": actions_sha,
         "actions_b64": actions_b64,
     }

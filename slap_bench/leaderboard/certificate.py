@@ -1,7 +1,8 @@
 """Determinism certificate: re-execute a seeded sample of a submission's episodes on the CPU.
 
 For each sampled episode: build the env from the submission's env kwargs, reset it to the task seed,
-replay the recorded float32 actions and check
+replay the recorded float32 actions (restoring the env to its own state before the steps listed in
+``restore_steps``, as the planner did) and check
 
 - ``actions-sha256``: the decoded actions hash to ``actions_sha256``;
 - ``actions-decode``: they decode to whole ``(T, action_dim)`` rows;
@@ -19,6 +20,7 @@ import datetime as dt
 import hashlib
 import platform
 import sys
+from collections import Counter
 from importlib import metadata
 from typing import Any
 
@@ -98,7 +100,10 @@ def replay_episode(system: Any, episode: Any, max_episode_steps: int) -> Certifi
     env = system.make_env(1)
     try:
         system.reset(env, episode.task_seed)
-        for action in actions[:max_episode_steps]:
+        restores = Counter(episode.restore_steps or [])
+        for i, action in enumerate(actions[:max_episode_steps]):
+            for _ in range(restores.get(i, 0)):
+                system.set_state(env, system.get_state(env))
             env.step(np.array(action, dtype=np.float32)[None])
         replayed = bool(np.asarray(env.evaluate()["success"]).reshape(-1)[0])
     finally:

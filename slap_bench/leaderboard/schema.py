@@ -131,6 +131,10 @@ class EpisodeRecord(_Model):
     replans: Count | None = None
     graph: GraphSize | None = None
     failure: str | None = None
+    restore_steps: list[Count] | None = Field(
+        default=None,
+        description="step indices (ascending) before which the env was restored to its own state; replayed",
+    )
 
 
 class Run(_Model):

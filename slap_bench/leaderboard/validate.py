@@ -23,7 +23,8 @@ Submitted summaries are never read. The rules (``rule`` ids in brackets):
   ``max_episode_steps`` [plan-length-failure]; actions decode to finite ``(T, action_dim)`` float32
   [actions-decode, actions-finite] with the recorded sha256 [actions-sha256]; ``T <= max_episode_steps`` and a
   success has ``plan_length == T`` [actions-length]; ``executed_steps == T`` [executed-steps]; the abstract
-  plan's steps sum to ``T`` [abstract-plan-steps]; ``shortcuts_used`` lists the plan's shortcut edges
+  plan's steps sum to ``T`` [abstract-plan-steps]; ``restore_steps`` ascend within ``[0, T]``
+  [restore-steps]; ``shortcuts_used`` lists the plan's shortcut edges
   [shortcuts-used];
 - certificate (if present): bound to this content and passed [certificate].
 
@@ -436,6 +437,13 @@ def _check_episode(
                         f"{ep}.executed_steps",
                         "executed-steps",
                         f"must equal the number of recorded actions ({n}), got {e.executed_steps}",
+                    )
+                restores = list(e.restore_steps or [])
+                if restores != sorted(restores) or any(r > n for r in restores):
+                    rep.error(
+                        f"{ep}.restore_steps",
+                        "restore-steps",
+                        f"must ascend within [0, {n}] (the number of recorded actions), got {_brief(restores)}",
                     )
                 if e.abstract_plan and sum(s.steps for s in e.abstract_plan) != n:
                     rep.error(

@@ -21,12 +21,21 @@ StepHook = Callable[[SlapEnv, str], None]
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """``t_eval``: steps before an edge counts as failed; ``max_replans``: online replans per episode."""
+    """``t_eval``: steps before an edge counts as failed; ``max_replans``: online replans per episode.
+
+    ``restore_before_edges``: before executing each edge, restore the real env to its own current state.
+    Edges are planned by simulating them from restored states; for a simulator whose restore is repeatable
+    but not an exact continuation (PhysX keeps contact caches that no state vector holds), the real run of
+    a chaotic edge such as knocking a tower over can then differ from the simulated one that the plan relies
+    on. Restoring first makes execution repeat the planned simulation bit for bit. The physical state is
+    unchanged (the same poses, velocities and controller targets); the step indices of the restores are
+    recorded in ``Episode.restore_steps`` and replayed by the leaderboard certificate."""
 
     max_nodes: int = 1300
     t_eval: int = 150
     max_expansions_per_node: int | None = None
     max_replans: int = 5
+    restore_before_edges: bool = False
 
 
 @dataclass
@@ -59,6 +68,7 @@ class Episode:
     graph_edges: int = 0
     shortcut_edges: int = 0
     failure: str | None = None
+    restore_steps: list[int] = field(default_factory=list)  # see PlannerConfig.restore_before_edges
 
     @property
     def shortcuts_used(self) -> list[str]:
@@ -140,6 +150,9 @@ class AbstractPlanner:
             budget = min(self.config.t_eval, self.system.max_episode_steps - episode.executed_steps)
             if budget <= 0:
                 return False
+            if self.config.restore_before_edges:
+                self.system.set_state(env, self.system.get_state(env))
+                episode.restore_steps.append(episode.executed_steps)
             rollout = run_controller(
                 self.system, env, edge.make_controller(), graph.nodes[edge.target], budget, on_step=on_step
             )

@@ -599,7 +599,7 @@ class CleanupTableEnv(BaseEnv):
                 f"{state[:, self.state_layout['mesh_ids']].tolist()} differ from this env's {ids.tolist()}"
             )
         if canonical is None:
-            canonical = not self.gpu_sim_enabled and not self.scene.can_render()
+            canonical = not self.gpu_sim_enabled
         sim = state[:, : self.state_layout["controller_target"].start]
         if canonical:
             if self.gpu_sim_enabled:

@@ -556,16 +556,16 @@ class ObstacleTowerEnv(BaseEnv):
     def set_state(self, state: Any, env_idx: torch.Tensor | None = None, canonical: bool | None = None) -> None:
         """Restore states (len(env_idx) or num_envs rows) including the arm controller's target.
 
-        ``canonical`` (default: on the CPU sim when nothing renders) first gives PhysX a clean slate (see
-        ``_fresh_physx_system``), which makes stepping from the restored state independent of the env's
-        history, bit for bit. It is off on the GPU sim (all envs share one PhysX system there)."""
+        ``canonical`` (default: on the CPU sim) first gives PhysX a clean slate (see ``_fresh_physx_system``),
+        which makes stepping from the restored state independent of the env's history, bit for bit, with or
+        without rendering. It is off on the GPU sim (all envs share one PhysX system there)."""
         state = common.to_tensor(state, device=self.device).to(torch.float32)
         if state.ndim == 1:
             state = state[None]
         if state.shape[1] != self.state_dim:
             raise ValueError(f"state has {state.shape[1]} columns, expected {self.state_dim}")
         if canonical is None:
-            canonical = not self.gpu_sim_enabled and not self.scene.can_render()
+            canonical = not self.gpu_sim_enabled
         sim = state[:, : self.state_layout["controller_target"].start]
         if canonical:
             if self.gpu_sim_enabled:
@@ -590,7 +590,8 @@ class ObstacleTowerEnv(BaseEnv):
         timestep = self.scene.px.timestep
         self._set_scene_config()  # the global PhysX config that new systems are created with
         px = physx.PhysxCpuSystem()
-        scene = sapien.Scene([px])
+        # the render system carries over: it only mirrors poses (measured: the same trajectories as headless)
+        scene = sapien.Scene([px, old.render_system] if self.scene.can_render() else [px])
         for entity in entities:
             entity.remove_from_scene()
         for entity in entities:
