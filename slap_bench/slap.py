@@ -43,6 +43,7 @@ class SlapConfig:
     keep_grip: bool = False
     stochastic_policies: bool = True  # sample (seeded per start state) instead of taking the mean
     shortcut_attempts: int = 3  # seeded samples of a stochastic shortcut tried per node pair at planning
+    shortcut_retries: int = 0  # further samples per node pair, each tried only while all earlier ones failed
     # Seed those samples from the start state (exact simulators) or from the edge alone (PhysX, whose
     # restores are repeatable but not exact continuations: see PolicyController)
     policy_seed_from_state: bool = True
@@ -257,6 +258,6 @@ def make_planner(
     learned = load_library(library_dir, system, config.ppo.net_arch, max_rl_steps)
     provider = shortcut_provider(
         system, learned, config.substitution, config.keep_grip, system.action_space.shape[0] - 1,
-        config.stochastic_policies, config.shortcut_attempts, config.policy_seed_from_state,
+        config.stochastic_policies, config.shortcut_attempts, config.policy_seed_from_state, config.shortcut_retries,
     )
     return AbstractPlanner(system, config.planner, provider)

@@ -160,6 +160,23 @@ def test_shortest_plan_failure_drops_edge_for_that_path_only():
     assert tried == [("d", (0, 1, 2)), ("d", (0, 2))]  # the cheaper arrival failed first, then 0->2 worked
 
 
+def test_shortest_plan_retries_a_shortcut_only_while_its_samples_fail():
+    g = make_graph(3, [(0, 1, "opt"), (1, 2, "opt2")], {2})
+    for label, retry in [("s", False), ("s#1", False), ("s#2", True), ("s#3", True), ("s#4", True)]:
+        g.add_edge(Edge(0, 2, label, lambda: None, is_shortcut=True, shortcut_id="s", retry=retry))
+    costs = {"opt": 10, "opt2": 10, "s": None, "s#1": None, "s#2": None, "s#3": 7, "s#4": 3}
+    log: list = []
+    plan = shortest_plan(g, 0, (), recording(fixed_costs(costs), log))
+    assert plan is not None and [e.label for e in plan.edges] == ["s#3"]  # s#4 is never tried: s#3 worked
+    assert [label for label, _, _ in log if label.startswith("s")] == ["s", "s#1", "s#2", "s#3"]
+    # parallel samples (not retries) are all simulated and the cheapest is kept
+    costs.update({"s": 9, "s#1": 4})
+    log.clear()
+    plan = shortest_plan(g, 0, (), recording(fixed_costs(costs), log))
+    assert plan is not None and [e.label for e in plan.edges] == ["s#1"]
+    assert [label for label, _, _ in log if label.startswith("s")] == ["s", "s#1"]
+
+
 def test_shortest_plan_reexpansion_finds_costlier_arrival_with_cheaper_continuation():
     # Two ways into node 2: directly (cost 1, arrives "slow") or via node 1 (cost 3, arrives "fast");
     # 2->3 costs 100 from a slow arrival and 1 from a fast one.
@@ -312,3 +329,16 @@ def test_parallel_evaluation_gives_the_serial_episodes():
     for a, b in zip(serial, parallel, strict=True):
         assert (a.success, a.plan_length) == (b.success, b.plan_length)
         assert np.array_equal(np.asarray(a.actions), np.asarray(b.actions))
+
+
+def test_shortcut_provider_adds_parallel_samples_then_retries():
+    from slap_bench.shortcuts.library import LearnedShortcut, shortcut_provider
+
+    g = make_graph(2, [], {1})
+    learned = [LearnedShortcut("abc", g.nodes[0], g.nodes[1], [], policy=None, eval_success=1.0)]
+    edges = shortcut_provider(None, learned, attempts=2, retries=3)(g)  # type: ignore[arg-type]
+    assert [(e.label, e.retry) for e in edges] == [
+        ("shortcut[abc]", False), ("shortcut[abc]#1", False),
+        ("shortcut[abc]#2", True), ("shortcut[abc]#3", True), ("shortcut[abc]#4", True),
+    ]
+    assert [e.label for e in shortcut_provider(None, learned, stochastic=False, retries=3)(g)] == ["shortcut[abc]"]

@@ -26,6 +26,9 @@ class Edge:
     operator: GroundOperator | None = None
     is_shortcut: bool = False
     shortcut_id: str | None = None
+    # A further sample of a stochastic shortcut between the same nodes: simulated from a path only if every
+    # earlier sample of that shortcut from that path failed (sampling until success, see shortest_plan).
+    retry: bool = False
 
 
 @dataclass

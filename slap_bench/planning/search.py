@@ -56,6 +56,8 @@ def shortest_plan(
     re-expanded when another path reaches it (each path has its own low-level state, so a costlier
     arrival can still enable a cheaper continuation), at most ``max_expansions_per_node`` times if given.
     The search stops as soon as the cheapest open label cannot beat the best goal path found.
+    An edge marked ``retry`` is skipped once an earlier edge of the same shortcut to the same node succeeded
+    from the same path (parallel samples are compared; retries only replace failures).
     """
     tie = itertools.count()
     queue: list[tuple[int, int, int, tuple[int, ...], list[Edge], list[EdgeOutcome[S]], S]] = [
@@ -75,11 +77,15 @@ def shortest_plan(
         expansions_at[node] = expansions_at.get(node, 0) + 1
         expansions += 1
         here = (*path, node)
+        reached: set[tuple[int, str | None]] = set()  # (target, shortcut) pairs with a successful sample
         for edge in graph.forward_edges(node):
+            if edge.retry and (edge.target, edge.shortcut_id) in reached:
+                continue
             outcome = simulate(edge, state, here)
             simulations += 1
             if outcome is None:
                 continue
+            reached.add((edge.target, edge.shortcut_id))
             total = cost + outcome.cost
             if best is not None and total >= best.cost:
                 continue

@@ -230,11 +230,13 @@ def shortcut_provider(
     stochastic: bool = True,
     attempts: int = 1,
     seed_from_state: bool = True,
+    retries: int = 0,
 ) -> Callable[[PlanningGraph], list[Edge]]:
     """Edges for every forward non-adjacent node pair that a learned shortcut matches: exactly, or (with
     ``substitution``) under an object substitution. One shortcut per pair: an exact match wins, then the
     match whose effects cover most of the pair's. A stochastic policy gets ``attempts`` parallel edges,
-    each with its own seeded draws; the planner simulates all and keeps the cheapest that succeeds."""
+    each with its own seeded draws; the planner simulates all and keeps the cheapest that succeeds. Up to
+    ``retries`` further samples follow, each simulated only while every earlier one failed."""
 
     def provide(graph: PlanningGraph) -> list[Edge]:
         edges = []
@@ -257,7 +259,7 @@ def shortcut_provider(
                 continue
             _, sc, sigma = best
             objects = [sigma.get(o, o) for o in sc.policy_objects]
-            for attempt in range(attempts if stochastic else 1):
+            for attempt in range(attempts + retries if stochastic else 1):
                 label = f"shortcut[{sc.id}]" + (f"#{attempt}" if attempt else "")
 
                 def make(sc: LearnedShortcut = sc, objects: list[Object] = objects, label: str = label,
@@ -265,7 +267,7 @@ def shortcut_provider(
                     return PolicyController(system, sc.policy, objects, label, keep_grip, grip_index, stochastic,
                                             attempt, seed_from_state)
 
-                edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id))
+                edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id, retry=attempt >= attempts))
         return edges
 
     return provide
