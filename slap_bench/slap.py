@@ -99,6 +99,14 @@ def valuable_sources(candidates: list[ShortcutCandidate], max_sources: int | Non
     return [c for c in candidates if c.source in chosen]
 
 
+def _train_wall_clock(report_file: Path) -> float:
+    """Training wall clock recorded by an earlier (possibly killed) run; 0 if none or unreadable."""
+    try:
+        return float(json.loads(report_file.read_text())["wall_clock_s"].get("train", 0.0))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return 0.0
+
+
 def _seed_for(seed: int, shortcut_id: str) -> int:
     return int(hashlib.sha1(f"{seed}:{shortcut_id}".encode()).hexdigest()[:8], 16)
 
@@ -161,6 +169,9 @@ def train(
     kept = kept[: config.max_shortcuts]
 
     manifest = Manifest(out_dir)
+    report_file = out_dir / "train_report.json"
+    # training wall clock accumulates over resumed runs: the report is rewritten after every shortcut
+    trained_before = _train_wall_clock(report_file)
     grip_index = system.action_space.shape[0] - 1
     pending = [c for c in kept if not manifest.is_done(c.id)]
     by_id = {c.id: c for c in kept}
@@ -209,8 +220,14 @@ def train(
                 "max_saving": cand.max_saving,
             },
         )
+        write_report()
         if progress is not None:
             progress("train", len([e for e in manifest.entries.values() if e["status"] == "done"]), len(kept))
+
+    def write_report() -> None:
+        wall["train"] = trained_before + time.perf_counter() - started
+        steps["train"] = sum(int(e.get("env_steps", 0)) for e in manifest.entries.values())
+        atomic_write_json(report_file, {"env_steps": steps, "wall_clock_s": wall})
 
     # Shortcuts go out in value order as workers free up, so steps saved by early stopping fund the next.
     started = time.perf_counter()
@@ -233,10 +250,8 @@ def train(
     else:
         while (job := next_job(0)) is not None:
             record(train_shortcut(job))
-    wall["train"] = wall.get("train", 0.0) + time.perf_counter() - started
-    steps["train"] = sum(int(e.get("env_steps", 0)) for e in manifest.entries.values())
+    write_report()
     learned = [e for e in manifest.entries.values() if e["status"] == "done" and e["eval_success"] > 0]
-    atomic_write_json(out_dir / "train_report.json", {"env_steps": steps, "wall_clock_s": wall})
     return TrainReport(
         candidates=len(candidates),
         pruned=len(kept_ids),

@@ -83,11 +83,16 @@ def test_interrupted_training_resumes_missing_shortcuts(smoke_run: Path, tmp_pat
     victim, kept = sorted(manifest["shortcuts"])[0], sorted(manifest["shortcuts"])[1:]
     del manifest["shortcuts"][victim]  # as if the run had been killed while training it
     manifest_path.write_text(json.dumps(manifest))
+    report_path = dst / "shortcuts" / "train_report.json"
+    report = json.loads(report_path.read_text())
+    report["wall_clock_s"]["train"] = 1000.0  # training time spent before the kill
+    report_path.write_text(json.dumps(report))
     stamps = {k: (dst / "shortcuts" / k / "policy.pt").stat().st_mtime_ns for k in kept}
     assert main(["--method", "slap", *SMOKE, "--out", str(tmp_path), "--task-seeds", "10000"]) == 0
     manifest = json.loads(manifest_path.read_text())
     assert victim in manifest["shortcuts"] and manifest["shortcuts"][victim]["status"] == "done"
     assert stamps == {k: (dst / "shortcuts" / k / "policy.pt").stat().st_mtime_ns for k in kept}
+    assert json.loads(report_path.read_text())["wall_clock_s"]["train"] > 1000.0  # accumulated, not reset
 
 
 def test_corrupt_checkpoint_is_reported_and_kept(smoke_run: Path, tmp_path: Path) -> None:
