@@ -44,6 +44,7 @@ class SlapConfig:
     stochastic_policies: bool = True  # sample (seeded per start state) instead of taking the mean
     shortcut_attempts: int = 3  # seeded samples of a stochastic shortcut tried per node pair at planning
     shortcut_retries: int = 0  # further samples per node pair, each tried only while all earlier ones failed
+    shortcut_max_steps: int | None = None  # steps before a shortcut edge fails (None: the planner's t_eval)
     # Seed those samples from the start state (exact simulators) or from the edge alone (PhysX, whose
     # restores are repeatable but not exact continuations: see PolicyController)
     policy_seed_from_state: bool = True
@@ -274,5 +275,6 @@ def make_planner(
     provider = shortcut_provider(
         system, learned, config.substitution, config.keep_grip, system.action_space.shape[0] - 1,
         config.stochastic_policies, config.shortcut_attempts, config.policy_seed_from_state, config.shortcut_retries,
+        config.shortcut_max_steps,
     )
     return AbstractPlanner(system, config.planner, provider)

@@ -29,6 +29,7 @@ class Edge:
     # A further sample of a stochastic shortcut between the same nodes: simulated from a path only if every
     # earlier sample of that shortcut from that path failed (sampling until success, see shortest_plan).
     retry: bool = False
+    max_steps: int | None = None  # steps before the edge counts as failed (None: the planner's t_eval)
 
 
 @dataclass

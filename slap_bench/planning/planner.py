@@ -103,7 +103,7 @@ class AbstractPlanner:
                 graph.add_edge(edge)
 
         def simulate(edge: Edge, start: np.ndarray, path: tuple[int, ...]) -> EdgeOutcome | None:
-            rollout = self.simulator.run(edge.make_controller(), start, graph.nodes[edge.target])
+            rollout = self.simulator.run(edge.make_controller(), start, graph.nodes[edge.target], edge.max_steps)
             return EdgeOutcome(rollout.steps, rollout.end_state) if rollout.reached else None
 
         plan = shortest_plan(graph, 0, state, simulate, self.config.max_expansions_per_node)
@@ -148,6 +148,8 @@ class AbstractPlanner:
         """Execute ``plan`` online; False when the env left the planned path (the caller replans)."""
         for edge, outcome in zip(plan.edges, plan.outcomes, strict=True):
             budget = min(self.config.t_eval, self.system.max_episode_steps - episode.executed_steps)
+            if edge.max_steps is not None:
+                budget = min(budget, edge.max_steps)
             if budget <= 0:
                 return False
             if self.config.restore_before_edges:

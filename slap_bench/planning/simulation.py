@@ -43,12 +43,16 @@ class EdgeSimulator:
         if getattr(self.env, "stochastic", False):
             self._needs_reset = True
 
-    def run(self, controller: Controller, start_state: np.ndarray, target: AbstractState) -> Rollout:
+    def run(
+        self, controller: Controller, start_state: np.ndarray, target: AbstractState, max_steps: int | None = None
+    ) -> Rollout:
+        """Run ``controller`` from ``start_state`` for at most ``min(t_eval, max_steps)`` steps."""
         if self._needs_reset:
             self.system.reset(self.env, 0)
             self._needs_reset = False
         self.system.set_state(self.env, start_state)
-        return run_controller(self.system, self.env, controller, target, self.t_eval, counter=self)
+        limit = self.t_eval if max_steps is None else min(self.t_eval, max_steps)
+        return run_controller(self.system, self.env, controller, target, limit, counter=self)
 
 
 def run_controller(

@@ -231,12 +231,14 @@ def shortcut_provider(
     attempts: int = 1,
     seed_from_state: bool = True,
     retries: int = 0,
+    max_steps: int | None = None,
 ) -> Callable[[PlanningGraph], list[Edge]]:
     """Edges for every forward non-adjacent node pair that a learned shortcut matches: exactly, or (with
     ``substitution``) under an object substitution. One shortcut per pair: an exact match wins, then the
     match whose effects cover most of the pair's. A stochastic policy gets ``attempts`` parallel edges,
     each with its own seeded draws; the planner simulates all and keeps the cheapest that succeeds. Up to
-    ``retries`` further samples follow, each simulated only while every earlier one failed."""
+    ``retries`` further samples follow, each simulated only while every earlier one failed. ``max_steps`` caps
+    the steps of a shortcut edge (None: the planner's ``t_eval``)."""
 
     def provide(graph: PlanningGraph) -> list[Edge]:
         edges = []
@@ -267,7 +269,8 @@ def shortcut_provider(
                     return PolicyController(system, sc.policy, objects, label, keep_grip, grip_index, stochastic,
                                             attempt, seed_from_state)
 
-                edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id, retry=attempt >= attempts))
+                edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id,
+                                  retry=attempt >= attempts, max_steps=max_steps))
         return edges
 
     return provide
