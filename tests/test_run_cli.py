@@ -203,3 +203,13 @@ def test_budget_curve_evaluates_value_ordered_prefixes(smoke_run: Path, tmp_path
     assert int(rows[1]["shortcuts"]) >= 1 and int(rows[1]["rl_env_steps"]) > 0
     assert out.with_suffix(".png").stat().st_size > 0
     assert budget_curve.main(args) == 2  # never overwrites
+
+
+def test_throughput_rejects_batches_the_cpu_sim_cannot_hold(capsys: pytest.CaptureFixture[str]) -> None:
+    from slap_bench.harness.throughput import main as throughput
+
+    with pytest.raises(SystemExit) as exc:
+        throughput(["--env", "obstacle_tower", "--num-envs", "4", "--steps", "10"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--num-envs 4" in err and "1 to 1 envs" in err
