@@ -20,6 +20,10 @@ library="$out/obstacle_tower/slap/default/seed0/shortcuts"
 mkdir -p "$out/video/obstacle_tower/slap/default/seed0" && cp -r "$library" "$out/video/obstacle_tower/slap/default/seed0/"
 $py -m slap_bench.run --method slap --env obstacle_tower --preset default --task-seeds 10003 --video 1 --workers 1 \
   --out "$out/video"
+# Video of the paper's slap shortcut (holding T, knock the tower off the region), two-obstacle task 30007.
+mkdir -p "$out/video2/obstacle_tower/slap/default/seed0" && cp -r "$library" "$out/video2/obstacle_tower/slap/default/seed0/"
+$py -m slap_bench.run --method slap --env obstacle_tower --preset default --split test_two_obstacles \
+  --task-seeds 30007 --video 1 --workers 1 --out "$out/video2"
 $py -m slap_bench.harness.budget_curve --env obstacle_tower --library "$library" \
   --budgets 0 100000 200000 400000 --out leaderboards/obstacle_tower/plots/slap_budget_curve.csv
 mkdir -p leaderboards/obstacle_tower
