@@ -213,3 +213,9 @@ def test_throughput_rejects_batches_the_cpu_sim_cannot_hold(capsys: pytest.Captu
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "--num-envs 4" in err and "1 to 1 envs" in err
+
+
+def test_budget_curve_axis_labels_are_short() -> None:
+    from slap_bench.harness.budget_curve import _steps_label
+
+    assert [_steps_label(v) for v in (0, 500, 50_000, 150_000, 1_500_000)] == ["0", "500", "50k", "150k", "1.5M"]

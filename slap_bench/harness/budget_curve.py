@@ -63,8 +63,16 @@ def curve(env: str, preset: str, library: Path, budgets: list[int], task_seeds: 
     return rows
 
 
+def _steps_label(value: float, _pos: object = None) -> str:
+    """Axis label for a step count: 0, 50k, 1.5M."""
+    if abs(value) >= 1e6:
+        return f"{value / 1e6:g}M"
+    return f"{value / 1e3:g}k" if abs(value) >= 1e3 else f"{value:g}"
+
+
 def _plot(rows: list[dict[str, float]], title: str) -> bytes:
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -72,6 +80,7 @@ def _plot(rows: list[dict[str, float]], title: str) -> bytes:
     fig, ax = plt.subplots(figsize=(5, 3.2))
     ax.errorbar([r["rl_env_steps"] for r in rows], [r["plan_length_mean"] for r in rows],
                 yerr=[r["plan_length_std"] for r in rows], marker="o", capsize=3)
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(_steps_label))
     ax.set_xlabel("RL env steps spent on shortcuts")
     ax.set_ylabel("plan length (env steps)")
     ax.set_title(title, fontsize=9)
