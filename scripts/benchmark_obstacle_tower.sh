@@ -25,7 +25,10 @@ mkdir -p "$out/video2/obstacle_tower/slap/default/seed0" && cp -r "$library" "$o
 $py -m slap_bench.run --method slap --env obstacle_tower --preset default --split test_two_obstacles \
   --task-seeds 30007 --video 1 --workers 1 --out "$out/video2"
 $py -m slap_bench.harness.budget_curve --env obstacle_tower --library "$library" \
-  --budgets 0 100000 200000 400000 --out leaderboards/obstacle_tower/plots/slap_budget_curve.csv
+  --budgets 0 100000 200000 400000 --out leaderboards/obstacle_tower/plots/slap_budget_curve.csv --workers 2
+$py -m slap_bench.harness.budget_curve --env obstacle_tower --library "$library" --split test_two_obstacles \
+  --budgets 0 100000 200000 300000 400000 --workers 2 \
+  --out leaderboards/obstacle_tower/plots/slap_budget_curve_two_obstacles.csv
 mkdir -p leaderboards/obstacle_tower
 for method in slap pure_planning; do
   for file in "$out"/obstacle_tower/"$method"/default/results*.json; do
