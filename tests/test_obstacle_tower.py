@@ -395,3 +395,20 @@ def test_gpu_batched_envs_match_cpu_tasks() -> None:
     state = env.get_state()
     lay = sample_layout(np.random.RandomState(7), 3, 0)
     assert np.allclose(state[2, 0:2], lay.region_xy, atol=1e-5)
+
+
+@pytest.mark.parametrize("env_name", ["obstacle_tower", "cluttered_drawer", "cleanup_table"])
+def test_direct_cpu_state_read_equals_maniskills(env_name: str) -> None:
+    from mani_skill.utils import common
+
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.tasks.obstacle_tower.env import sim_state_tensor
+
+    system = ENVS[env_name].system_factory()()
+    env = system.make_env(1)
+    system.reset(env, 0)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        env.step(rng.uniform(-1, 1, (1, 8)).astype(np.float32))
+        expected = common.flatten_state_dict(env.unwrapped.scene.get_sim_state(), use_torch=True)
+        assert torch.equal(sim_state_tensor(env.unwrapped), expected)

@@ -69,6 +69,7 @@ from slap_bench.tasks.obstacle_tower.env import (
     _check_range,
     _yaw_quat,
     quat_to_matrix,
+    sim_state_tensor,
 )
 
 __all__ = [
@@ -574,7 +575,7 @@ class CleanupTableEnv(BaseEnv):
     # ---- state ----------------------------------------------------------------------------------------
     def get_state_tensor(self) -> torch.Tensor:
         """The flat state (num_envs, state_dim) as a float32 tensor on the sim device."""
-        sim = common.flatten_state_dict(self.scene.get_sim_state(), use_torch=True)
+        sim = sim_state_tensor(self)
         target = self.agent.controller.controllers["arm"]._target_qpos
         return torch.cat([sim, target.to(sim.dtype), self._mesh_ids.to(sim.dtype)], dim=1)
 

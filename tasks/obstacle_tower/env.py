@@ -386,6 +386,31 @@ def _check_range(name: str, value: Any, valid: tuple, integer: bool) -> None:
             raise ValueError(f"{name} must be a number in [{lo}, {hi}], got {value!r}")
 
 
+def sim_state_tensor(env: BaseEnv) -> torch.Tensor:
+    """ManiSkill's flat sim state, ``flatten_state_dict(scene.get_sim_state())``: on the CPU sim read straight
+    from the PhysX bodies (the same float32 values, measured equal; 0.05 ms instead of 0.54 ms per call,
+    which matters because the planner perceives the state after every simulated step)."""
+    if env.gpu_sim_enabled:
+        return common.flatten_state_dict(env.scene.get_sim_state(), use_torch=True)
+    parts: list[np.ndarray] = []
+    registry = env.scene.state_dict_registry
+    for actor in registry.actors.values():
+        if actor.px_body_type == "static":
+            continue
+        pose = actor._objs[0].pose
+        if actor.px_body_type == "dynamic":
+            body = actor._bodies[0]
+            parts += [pose.p, pose.q, body.linear_velocity, body.angular_velocity]
+        else:
+            parts += [pose.p, pose.q, np.zeros(6, np.float32)]
+    for articulation in registry.articulations.values():
+        root = articulation.root._objs[0]
+        pose = root.entity_pose
+        px = articulation._objs[0]
+        parts += [pose.p, pose.q, root.linear_velocity, root.angular_velocity, px.qpos, px.qvel]
+    return torch.from_numpy(np.concatenate(parts).astype(np.float32))[None].to(env.device)
+
+
 @register_env(ENV_ID, max_episode_steps=MAX_EPISODE_STEPS)
 class ObstacleTowerEnv(BaseEnv):
     """
@@ -545,7 +570,7 @@ class ObstacleTowerEnv(BaseEnv):
     # ---- state ----------------------------------------------------------------------------------------
     def get_state_tensor(self) -> torch.Tensor:
         """The flat state (num_envs, state_dim) as a float32 tensor on the sim device."""
-        sim = common.flatten_state_dict(self.scene.get_sim_state(), use_torch=True)
+        sim = sim_state_tensor(self)
         target = self.agent.controller.controllers["arm"]._target_qpos
         return torch.cat([sim, target.to(sim.dtype)], dim=1)
 
