@@ -158,9 +158,10 @@ def _cluttered_drawer() -> dict[str, Preset]:
         ),
         "default": Preset(
             "default",
-            "10 training tasks, paper pruning (N=100, T=300, K=5), gripper kept by shortcut policies (the "
-            "reference's 'wiggle' shortcut moves open fingers), value-ordered PPO up to 100k steps per "
-            "shortcut, 600k in all, 300 edge simulations per training graph",
+            "Fits 2 CPU cores in under 2 h: 10 training tasks (300 edge simulations per graph), paper pruning "
+            "(N=100, T=300, K=5) from the 12 source nodes with the largest possible saving, gripper kept by "
+            "shortcut policies (the reference's 'wiggle' shortcut moves open fingers), value-ordered PPO up to "
+            "100k steps per shortcut, 600k in all",
             SlapConfig(
                 planner=planner,
                 pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
@@ -171,6 +172,9 @@ def _cluttered_drawer() -> dict[str, Preset]:
                 train_useless=False,
                 keep_grip=True,
                 max_path_simulations=300,
+                # Pruning every source (the smoke run's single graph has ~100) at N=100, T=300 would cost
+                # millions of steps; the 12 most valuable include the start states the wiggle leaves from.
+                prune_max_sources=12,
             ),
             num_train_tasks=10,
         ),
