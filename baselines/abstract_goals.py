@@ -268,7 +268,7 @@ class AbstractSubgoalsBaseline(BaselineMethod):
         slap = ctx.preset.slap
         if "policy.pt" not in store.manifest["files"] or not _same_objects(system, meta):  # no learned edges
             return evaluate_planner(AbstractPlanner(system, slap.planner), system, task_seeds, self.name,
-                                    video_dir, num_videos, ctx.progress)
+                                    video_dir, num_videos, ctx.progress, on_episode=ctx.on_episode)
         policy = load_actor_critic(store, "policy.pt", meta["obs_dim"] + len(meta["atoms"]), meta["act_dim"],
                                    cfg.ppo.net_arch)
         objects = feature_objects(system)
@@ -279,7 +279,7 @@ class AbstractSubgoalsBaseline(BaselineMethod):
         targets = [parse_atoms(t, meta["object_types"]) for t in meta["targets"]]
         provider = goal_provider(system, targets, act, "subgoal", slap.shortcut_attempts, slap.stochastic_policies)
         planner = AbstractPlanner(system, slap.planner, provider)
-        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress)
+        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress, on_episode=ctx.on_episode)
 
 
 # ---- Abstract HER -----------------------------------------------------------------------------------
@@ -353,7 +353,7 @@ class AbstractHERBaseline(BaselineMethod):
         slap = ctx.preset.slap
         if "policy.pt" not in store.manifest["files"] or not _same_objects(system, meta):  # no learned edges
             return evaluate_planner(AbstractPlanner(system, slap.planner), system, task_seeds, self.name,
-                                    video_dir, num_videos, ctx.progress)
+                                    video_dir, num_videos, ctx.progress, on_episode=ctx.on_episode)
         n_atoms = len(meta["atoms"])
         g = gym.spaces.Box(0.0, 1.0, shape=(n_atoms,), dtype=np.float32)
         space = gym.spaces.Dict({"observation": gym.spaces.Box(-np.inf, np.inf, shape=(meta["obs_dim"],),
@@ -373,4 +373,4 @@ class AbstractHERBaseline(BaselineMethod):
         targets = [parse_atoms(t, meta["object_types"]) for t in meta["targets"]]
         provider = goal_provider(system, targets, act, "her", 1, False)
         planner = AbstractPlanner(system, slap.planner, provider)
-        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress)
+        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress, on_episode=ctx.on_episode)

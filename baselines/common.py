@@ -208,8 +208,10 @@ def evaluate_episodes(
     run: Callable[[EpisodeRunner], None],
     video_dir: Path | None = None,
     num_videos: int = 0,
+    on_episode: Callable[[Episode], None] | None = None,
 ) -> list[Episode]:
-    """One episode per task seed; ``run(runner)`` acts until ``runner.done`` (or gives up)."""
+    """One episode per task seed; ``run(runner)`` acts until ``runner.done`` (or gives up);
+    ``on_episode`` is called with each episode as soon as it ends."""
     episodes = []
     for i, seed in enumerate(task_seeds):
         record = video_dir is not None and i < num_videos
@@ -220,6 +222,8 @@ def evaluate_episodes(
         episodes.append(runner.finish())
         if recorder is not None:
             recorder.save()
+        if on_episode is not None:
+            on_episode(episodes[-1])
     return episodes
 
 

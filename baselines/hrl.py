@@ -179,7 +179,7 @@ class HRLBaseline(BaselineMethod):
                 else:
                     runner.step(scale_action(system, np.asarray(arg)), "low-level")
 
-        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos)
+        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos, ctx.on_episode)
 
 
 # ---- hrl_masked: MAPLE-like -------------------------------------------------------------------------
@@ -358,4 +358,4 @@ class HRLMaskedBaseline(BaselineMethod):
                                         cfg.noop_keeps_grip)
                     runner.end_segment(outcome.reached)
 
-        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos)
+        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos, ctx.on_episode)

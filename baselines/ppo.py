@@ -103,4 +103,4 @@ class PPOBaseline(BaselineMethod):
                 runner.decision_time_s += time.perf_counter() - started
                 runner.step(scale_action(system, np.clip(action, -1.0, 1.0)), self.name)
 
-        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos)
+        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos, ctx.on_episode)

@@ -26,7 +26,8 @@ class PurePlanning(Method):
         planner = AbstractPlanner(system, ctx.preset.slap.planner)
         factory = functools.partial(_planner, config=ctx.preset.slap.planner)
         return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress,
-                                (factory, ctx.eval_system_factory or ctx.system_factory, ctx.workers))
+                                (factory, ctx.eval_system_factory or ctx.system_factory, ctx.workers),
+                                on_episode=ctx.on_episode)
 
 
 def _planner(system: System, config: PlannerConfig) -> AbstractPlanner:

@@ -232,4 +232,4 @@ class SACHERBaseline(BaselineMethod):
                 runner.decision_time_s += time.perf_counter() - started
                 runner.step(scale_action(system, np.asarray(action[0])), self.name)
 
-        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos)
+        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos, ctx.on_episode)

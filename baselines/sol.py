@@ -474,4 +474,4 @@ class SOLBaseline(BaselineMethod):
             agent.run_episode(runner.state, step, stochastic=False, on_call_end=runner.end_segment)
             runner.decision_time_s += agent.inference_s - before
 
-        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos)
+        return evaluate_episodes(system, task_seeds, self.name, run, video_dir, num_videos, ctx.on_episode)

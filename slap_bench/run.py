@@ -6,7 +6,10 @@ Example::
 
 Writes ``OUT/<env>/<method>/<preset>/results.json`` (``results_<split>.json`` for other splits; never
 overwriting: a new run gets ``results.1.json``)
-with one record per episode and the run's provenance, and prints a summary table.
+with one record per episode and the run's provenance, and prints a summary table. Each episode is also
+appended to ``<seed dir>/episodes/*.jsonl`` as soon as it ends: rerunning a stopped command resumes its
+evaluation from there (``harness.episode_log``); the results' ``wall_clock_s`` then counts the last
+invocation only, while each episode keeps its own ``planning_time_s``.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from slap_bench.harness.envs import ENVS
+from slap_bench.harness.episode_log import EpisodeLog, fingerprint
 from slap_bench.harness.method import RunContext
 from slap_bench.harness.methods import METHODS
 from slap_bench.harness.presets import PRESETS
@@ -131,10 +135,28 @@ def main(argv: list[str] | None = None) -> int:
                       flush=True)
                 report = method.train(ctx)
                 video_dir = run_dir / f"seed{seed}" / "videos" if args.video else None
-                episodes = method.evaluate(ctx, task_seeds, video_dir, args.video)
-                records = [episode_record(e) for e in episodes]
                 library = getattr(method, "library_dir", None)
                 manifest = library(ctx) / "manifest.json" if library is not None else None
+                log = _episode_log(ctx.out_dir, "custom" if args.task_seeds else args.split, method_name,
+                                   preset, args.env, dict(split.env_kwargs), train_seeds, seed, report,
+                                   checkpoint_sha256(manifest), code)
+                logged = log.load()
+                recorded = set(task_seeds[: args.video])  # rerun: their videos are made during the episode
+                todo = [t for t in task_seeds if t not in logged or t in recorded]
+                if len(todo) < len(task_seeds):
+                    print(f"[{method_name}] seed {seed}: {len(task_seeds) - len(todo)} of {len(task_seeds)} "
+                          f"episodes resumed from {log.path}", flush=True)
+                fresh: dict[int, dict[str, Any]] = {}
+
+                def log_episode(episode: Any, fresh: dict[int, dict[str, Any]] = fresh, log: Any = log) -> None:
+                    fresh[episode.task_seed] = record = episode_record(episode)
+                    log.append(record)
+
+                ctx.on_episode = log_episode
+                for episode in method.evaluate(ctx, todo, video_dir, args.video):
+                    if episode.task_seed not in fresh:  # a method that does not report episodes as they end
+                        log_episode(episode)
+                records = [fresh[t] if t in fresh else logged[t] for t in task_seeds]
                 runs.append(run_record(seed if method.needs_training else None, report, records,
                                        _shortcut_counts(report, records), checkpoint_sha256(manifest)))
                 for r in records:
@@ -171,6 +193,17 @@ def _shortcut_counts(report: dict[str, Any], records: list[dict[str, Any]]) -> d
     used = {sid for r in records for sid in r["shortcuts_used"]}
     return {"candidates": report["candidates"], "pruned": report["pruned"], "learned": report["learned"],
             "used": len(used)}
+
+
+def _episode_log(seed_dir: Path, split: str, method: str, preset: Any, env: str, env_kwargs: dict[str, Any],
+                 train_seeds: list[int], seed: int, report: dict[str, Any], checkpoint: str | None,
+                 code: tuple[str | None, bool | None]) -> EpisodeLog:
+    """The log of finished episodes for these inputs (``harness.episode_log``): a rerun resumes from it."""
+    volatile = {"resumed", "wall_clock_s"}  # differ between a run and its resumption, not in what it trained
+    trained = {k: v for k, v in (report or {}).items() if k not in volatile}
+    key = fingerprint(method=method, preset=preset.name, config=_config(preset), env=env, env_kwargs=env_kwargs,
+                      train_seeds=train_seeds, seed=seed, trained=trained, checkpoint=checkpoint, code=list(code))
+    return EpisodeLog(seed_dir / "episodes" / f"{method}-{split}-{key}.jsonl")
 
 
 def _presets(method: Any, env: str) -> dict[str, Any]:

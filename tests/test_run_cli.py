@@ -219,3 +219,51 @@ def test_budget_curve_axis_labels_are_short() -> None:
     from slap_bench.harness.budget_curve import _steps_label
 
     assert [_steps_label(v) for v in (0, 500, 50_000, 150_000, 1_500_000)] == ["0", "500", "50k", "150k", "1.5M"]
+
+
+def test_stopped_evaluation_resumes_from_the_episode_log(smoke_run: Path, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    """Episodes are logged as they end; a rerun skips them, and a line cut short by a kill is run again."""
+    args = ["--method", "pure_planning", *SMOKE, "--out", str(tmp_path), "--task-seeds"]
+    assert main([*args, "10000", "10001"]) == 0
+    (log,) = (tmp_path / "obstacle2d" / "pure_planning" / "smoke" / "seed0" / "episodes").glob("*.jsonl")
+    first, second = log.read_text().splitlines()
+    log.write_text(first + "\n" + second[: len(second) // 2])  # killed while writing the second episode
+    capsys.readouterr()
+    assert main([*args, "10000", "10001", "10002"]) == 0
+    assert "1 of 3 episodes resumed" in capsys.readouterr().out
+    resumed = _results(tmp_path, "pure_planning", "results.1.json")["runs"][0]["episodes"]
+    assert resumed[0] == json.loads(first)  # taken from the log, not run again
+    reference = _results(smoke_run, "pure_planning")["runs"][0]["episodes"]
+    assert [(e["task_seed"], e["actions_sha256"]) for e in resumed] == [
+        (e["task_seed"], e["actions_sha256"]) for e in reference]
+    assert [json.loads(line)["task_seed"] for line in log.read_text().splitlines()] == [10000, 10001, 10002]
+
+
+def test_episode_log_is_keyed_by_everything_the_episodes_depend_on(tmp_path: Path) -> None:
+    from slap_bench.harness.presets import PRESETS
+    from slap_bench.run import _episode_log
+
+    preset = PRESETS["obstacle2d"]["smoke"]
+    base = dict(seed_dir=tmp_path, split="test", method="slap", preset=preset, env="obstacle2d", env_kwargs={},
+                train_seeds=[0], seed=0, report={"env_steps": 5, "resumed": False, "wall_clock_s": 1.0},
+                checkpoint="abc", code=("c0", False))
+    path = _episode_log(**base).path
+    # A resumed training report (other wall clock, resumed flag) trained the same thing: same log.
+    assert _episode_log(**{**base, "report": {"env_steps": 5, "resumed": True, "wall_clock_s": 9.0}}).path == path
+    for change in ({"checkpoint": "abd"}, {"code": ("c1", False)}, {"env_kwargs": {"num_obstacles": 2}},
+                   {"preset": PRESETS["obstacle2d"]["default"]}, {"seed": 1}, {"report": {"env_steps": 6}}):
+        assert _episode_log(**{**base, **change}).path != path, change
+
+
+def test_episode_log_rejects_a_corrupt_line(tmp_path: Path) -> None:
+    from slap_bench.harness.episode_log import EpisodeLog
+    from slap_bench.io import CorruptFileError
+
+    log = EpisodeLog(tmp_path / "e.jsonl")
+    log.append({"task_seed": 1})
+    log.append({"task_seed": 2})
+    assert sorted(log.load()) == [1, 2]
+    log.path.write_text('{"task_seed": 1}\nnot json\n{"task_seed": 2}\n')
+    with pytest.raises(CorruptFileError, match="line 2"):
+        log.load()

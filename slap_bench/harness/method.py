@@ -30,6 +30,8 @@ class RunContext:
     workers: int = 1
     progress: bool = True
     eval_system_factory: Callable[[], System] | None = None
+    # Called with each episode as soon as it ends (the harness logs it to disk, see harness.episode_log).
+    on_episode: Callable[[Episode], None] | None = None
 
     def eval_system(self) -> System:
         return (self.eval_system_factory or self.system_factory)()
@@ -51,10 +53,10 @@ class Method(ABC):
         """Run one evaluation episode per task seed."""
 
 
-def _solve_task(job: tuple[Callable[[System], AbstractPlanner], Callable[[], System], int]) -> Episode:
-    planner_factory, system_factory, seed = job
+def _solve_task(job: tuple[int, Callable[[System], AbstractPlanner], Callable[[], System], int]) -> tuple[int, Episode]:
+    index, planner_factory, system_factory, seed = job
     system = system_factory()
-    return planner_factory(system).solve(system.make_env(1), seed)
+    return index, planner_factory(system).solve(system.make_env(1), seed)
 
 
 def evaluate_planner(
@@ -66,8 +68,10 @@ def evaluate_planner(
     num_videos: int = 0,
     progress: bool = True,
     parallel: tuple[Callable[[System], AbstractPlanner], Callable[[], System], int] | None = None,
+    on_episode: Callable[[Episode], None] | None = None,
 ) -> list[Episode]:
-    """Episodes of a planner-based method; the first ``num_videos`` are recorded to ``video_dir``.
+    """Episodes of a planner-based method, in ``task_seeds`` order; the first ``num_videos`` are recorded
+    to ``video_dir``; ``on_episode`` is called with each episode as soon as it ends.
 
     ``parallel=(planner_factory, system_factory, workers)`` solves the tasks that are not recorded in
     ``workers`` processes (both factories picklable). Every task gets a fresh env and the planner keeps no
@@ -78,12 +82,18 @@ def evaluate_planner(
 
         planner_factory, system_factory, workers = parallel
         rest = task_seeds[len(recorded):]
-        episodes = evaluate_planner(planner, system, recorded, label, video_dir, num_videos, progress)
+        episodes = evaluate_planner(planner, system, recorded, label, video_dir, num_videos, progress,
+                                    on_episode=on_episode)
+        finished: dict[int, Episode] = {}
         with mp.get_context("spawn").Pool(min(workers, len(rest))) as pool:
-            jobs = [(planner_factory, system_factory, seed) for seed in rest]
-            results = pool.imap(_solve_task, jobs)
-            episodes += list(tqdm(results, total=len(rest), desc=f"eval {label}", disable=not progress, leave=False))
-        return episodes
+            jobs = [(i, planner_factory, system_factory, seed) for i, seed in enumerate(rest)]
+            results = pool.imap_unordered(_solve_task, jobs)  # log each episode as it ends, not in order
+            for i, episode in tqdm(results, total=len(rest), desc=f"eval {label}", disable=not progress,
+                                   leave=False):
+                finished[i] = episode
+                if on_episode is not None:
+                    on_episode(episode)
+        return episodes + [finished[i] for i in range(len(rest))]
     episodes = []
     for i, seed in enumerate(tqdm(task_seeds, desc=f"eval {label}", disable=not progress, leave=False)):
         record = video_dir is not None and i < num_videos
@@ -96,5 +106,6 @@ def evaluate_planner(
         episodes.append(planner.solve(env, seed, on_step=hook))
         if recorder is not None:
             recorder.save()
+        if on_episode is not None:
+            on_episode(episodes[-1])
     return episodes
-

@@ -63,7 +63,8 @@ class Slap(Method):
         planner = slap.make_planner(system, ctx.preset.slap, self.library_dir(ctx))
         factory = functools.partial(slap.make_planner, config=ctx.preset.slap, library_dir=self.library_dir(ctx))
         return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress,
-                                (factory, ctx.eval_system_factory or ctx.system_factory, ctx.workers))
+                                (factory, ctx.eval_system_factory or ctx.system_factory, ctx.workers),
+                                on_episode=ctx.on_episode)
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (Slap(), PurePlanning())}
