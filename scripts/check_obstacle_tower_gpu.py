@@ -34,7 +34,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cpu", action="store_true", help="CPU fallback: physx_cpu with one env")
     args = parser.parse_args(argv)
 
-    from slap_bench.tasks.obstacle_tower import ik
     from slap_bench.tasks.obstacle_tower.env import (
         MAX_JOINT_DELTA,
         ROBOT_BASE,
@@ -42,6 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         sample_layout,
     )
     from slap_bench.tasks.obstacle_tower.system import ObstacleTowerSystem, hold_action
+    from slap_bench.tasks.panda import ik
 
     backend = "physx_cpu" if args.cpu else "physx_cuda"
     n = 1 if args.cpu else args.num_envs

@@ -26,9 +26,9 @@ from slap_bench.tasks.cleanup_table.env import (
     toy_assignment,
 )
 from slap_bench.tasks.cleanup_table.system import BIN, ROBOT, TABLE, WIPER, CleanupTableSystem, _CleanupScene
-from slap_bench.tasks.obstacle_tower import ik
 from slap_bench.tasks.obstacle_tower.env import ROBOT_BASE
 from slap_bench.tasks.obstacle_tower.system import ArmSkill, hold_action
+from slap_bench.tasks.panda import ik
 
 DUCK, DINO, ROBOT_TOY = (Object(n, "obj") for n in ("duck", "dinosaur", "robot_toy"))
 

@@ -32,9 +32,9 @@ from slap_bench.tasks.cluttered_drawer.system import (
     fingers_fit,
     grasp_yaw,
 )
-from slap_bench.tasks.obstacle_tower import ik
 from slap_bench.tasks.obstacle_tower.env import ROBOT_BASE
 from slap_bench.tasks.obstacle_tower.system import _Scene, hold_action
+from slap_bench.tasks.panda import ik
 
 T, B, C, D, E = (Object(n, "obj") for n in "TBCDE")
 BLOCK_Z = DRAWER_FLOOR_Z + BLOCK_HALF

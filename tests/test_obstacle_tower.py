@@ -16,7 +16,6 @@ from slap_bench.abstractions.skills import SkillController
 from slap_bench.abstractions.structs import GroundAtom, Object
 from slap_bench.planning.planner import AbstractPlanner, PlannerConfig
 from slap_bench.planning.simulation import run_controller
-from slap_bench.tasks.obstacle_tower import ik
 from slap_bench.tasks.obstacle_tower.env import (
     BLOCK_HALF,
     ENV_ID,
@@ -38,6 +37,7 @@ from slap_bench.tasks.obstacle_tower.system import (
     free_table_spot,
     hold_action,
 )
+from slap_bench.tasks.panda import ik
 
 ROOT = Path(__file__).resolve().parents[1]
 T, B, C, D = (Object(n, "obj") for n in "TBCD")
@@ -402,7 +402,7 @@ def test_direct_cpu_state_read_equals_maniskills(env_name: str) -> None:
     from mani_skill.utils import common
 
     from slap_bench.harness.envs import ENVS
-    from slap_bench.tasks.obstacle_tower.env import sim_state_tensor
+    from slap_bench.tasks.panda.env import sim_state_tensor
 
     system = ENVS[env_name].system_factory()()
     env = system.make_env(1)

@@ -50,27 +50,16 @@ from typing import Any
 import numpy as np
 import sapien
 import torch
-from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
-from mani_skill.utils import common, sapien_utils
+from mani_skill.utils import sapien_utils
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs import Actor
 from mani_skill.utils.structs.pose import Pose
 
 from slap_bench import assets
-from slap_bench.tasks.obstacle_tower import ik
-from slap_bench.tasks.obstacle_tower.env import (
-    AGENT_UID,
-    CONTROL_MODE,
-    REST_SPEED,
-    ROBOT_BASE,
-    ObstacleTowerEnv,
-    PandaSlapTower,
-    _check_range,
-    _yaw_quat,
-    quat_to_matrix,
-    sim_state_tensor,
-)
+from slap_bench.tasks.obstacle_tower.env import REST_SPEED, quat_to_matrix
+from slap_bench.tasks.panda import ik
+from slap_bench.tasks.panda.env import ROBOT_BASE, PandaTaskEnv, check_range, yaw_quat
 
 __all__ = [
     "ENV_ID",
@@ -359,7 +348,7 @@ def _check_toys(toys: Any) -> tuple[str, ...]:
 
 
 @register_env(ENV_ID, max_episode_steps=MAX_EPISODE_STEPS)
-class CleanupTableEnv(BaseEnv):
+class CleanupTableEnv(PandaTaskEnv):
     """
     **Task Description:**
     A Franka Panda must put every toy (duck, dinosaur and robot toys by default: irregular meshes with
@@ -386,52 +375,30 @@ class CleanupTableEnv(BaseEnv):
     0.01-0.5, default 0.05), ``friction`` (0.1-2.0, default 0.9), ``evaluate_on_step``.
     """
 
-    SUPPORTED_ROBOTS = [AGENT_UID]
-    SUPPORTED_REWARD_MODES = ["sparse", "none"]
-    agent: PandaSlapTower
-
-    # restores and the sim config work exactly as in the Obstacle Tower (same robot, same PhysX caveats)
-    _default_sim_config = ObstacleTowerEnv._default_sim_config
-    _fresh_physx_system = ObstacleTowerEnv._fresh_physx_system
-    _set_controller_target = ObstacleTowerEnv._set_controller_target
-
     def __init__(
         self,
         *args: Any,
-        robot_uids: str = AGENT_UID,
         toys: Sequence[str] = DEFAULT_TOYS,
         num_toys: int | None = None,
         toy_mass: float = TOY_MASS,
         friction: float = FRICTION,
-        evaluate_on_step: bool = True,
         **kwargs: Any,
     ) -> None:
         self.toys = _check_toys(toys)
         num_toys = len(self.toys) if num_toys is None else num_toys
-        _check_range("num_toys", num_toys, VALID_NUM_TOYS, integer=True)
+        check_range("num_toys", num_toys, VALID_NUM_TOYS, integer=True)
         if num_toys > len(self.toys):
             raise ValueError(
                 f"num_toys={num_toys} needs at least that many toys, got {len(self.toys)}: {list(toys)}"
             )
-        _check_range("toy_mass", toy_mass, (0.01, 0.5), integer=False)
-        _check_range("friction", friction, (0.1, 2.0), integer=False)
-        if robot_uids != AGENT_UID:
-            raise ValueError(f"robot_uids must be {AGENT_UID!r}, got {robot_uids!r}")
-        mode = kwargs.pop("control_mode", CONTROL_MODE)
-        if mode != CONTROL_MODE:
-            raise ValueError(
-                f"control_mode must be {CONTROL_MODE!r} (the task's one action space), got {mode!r}"
-            )
-        kwargs.setdefault("render_backend", "none")
+        check_range("toy_mass", toy_mass, (0.01, 0.5), integer=False)
+        check_range("friction", friction, (0.1, 2.0), integer=False)
         self.num_toys = int(num_toys)
         self.toy_mass = float(toy_mass)
         self.friction = float(friction)
-        self.evaluate_on_step = bool(evaluate_on_step)
         self.toy_points = mesh_points(self.toys, torch.float64)
         self.wiper_points = mesh_points([WIPER_MESH], torch.float64)[0]
-        super().__init__(*args, robot_uids=robot_uids, control_mode=CONTROL_MODE, **kwargs)
-        self.state_layout = self._compute_state_layout()
-        self.state_dim = self.state_layout["mesh_ids"].stop
+        super().__init__(*args, **kwargs)
 
     @property
     def slot_names(self) -> list[str]:
@@ -443,18 +410,11 @@ class CleanupTableEnv(BaseEnv):
         return [self.toys[j] for j in toy_assignment(self.toys, self.num_toys, 1)[0]]
 
     @property
-    def _default_sensor_configs(self) -> list:
-        return []
-
-    @property
     def _default_human_render_camera_configs(self) -> CameraConfig:
         pose = sapien_utils.look_at([0.35, -0.55, 0.55], [-0.1, 0.15, 0.0])
         return CameraConfig("render_camera", pose, 512, 512, 1.0, 0.01, 100)
 
     # ---- building -------------------------------------------------------------------------------------
-    def _load_agent(self, options: dict) -> None:
-        super()._load_agent(options, sapien.Pose(p=list(ROBOT_BASE)))
-
     def _static_box(
         self, builder: Any, half: Sequence[float], center: Sequence[float], color: Sequence[float]
     ) -> None:
@@ -527,24 +487,14 @@ class CleanupTableEnv(BaseEnv):
         self.add_to_state_dict_registry(merged)
         return merged
 
-    def _compute_state_layout(self) -> dict[str, slice]:
-        layout: dict[str, slice] = {}
-        start = 0
-        raw = self._init_raw_state
-        for name, value in raw["actors"].items():
-            layout[name] = slice(start, start + value.shape[-1])
-            start += value.shape[-1]
-        for value in raw["articulations"].values():
-            layout["robot"] = slice(start, start + value.shape[-1])
-            start += value.shape[-1]
-        layout["controller_target"] = slice(start, start + 7)
-        layout["mesh_ids"] = slice(start + 7, start + 7 + self.num_toys)
-        expected = [*self.slot_names, "wiper"]
-        if list(raw["actors"]) != expected or layout["mesh_ids"].stop != state_dim_for(self.num_toys):
-            raise RuntimeError(
-                f"unexpected actor order in the state: {list(raw['actors'])}, expected {expected}"
-            )
-        return layout
+    def _state_actor_names(self) -> list[str]:
+        return [*self.slot_names, "wiper"]  # the table, floor and bin are static: not in the state
+
+    def _extra_state_columns(self) -> dict[str, int]:
+        return {"mesh_ids": self.num_toys}  # which mesh each toy slot holds (restores must match it)
+
+    def _expected_state_dim(self) -> int:
+        return state_dim_for(self.num_toys)
 
     # ---- episodes -------------------------------------------------------------------------------------
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict) -> None:
@@ -568,48 +518,24 @@ class CleanupTableEnv(BaseEnv):
 
     @staticmethod
     def _place(actor: Actor, xyzyaw: torch.Tensor, b: int) -> None:
-        actor.set_pose(Pose.create_from_pq(p=xyzyaw[:, :3], q=_yaw_quat(xyzyaw[:, 3])))
+        actor.set_pose(Pose.create_from_pq(p=xyzyaw[:, :3], q=yaw_quat(xyzyaw[:, 3])))
         actor.set_linear_velocity(torch.zeros((b, 3)))
         actor.set_angular_velocity(torch.zeros((b, 3)))
 
     # ---- state ----------------------------------------------------------------------------------------
     def get_state_tensor(self) -> torch.Tensor:
         """The flat state (num_envs, state_dim) as a float32 tensor on the sim device."""
-        sim = sim_state_tensor(self)
-        target = self.agent.controller.controllers["arm"]._target_qpos
-        return torch.cat([sim, target.to(sim.dtype), self._mesh_ids.to(sim.dtype)], dim=1)
+        state = super().get_state_tensor()
+        return torch.cat([state, self._mesh_ids.to(state.dtype)], dim=1)
 
-    def get_state(self) -> np.ndarray:
-        """The complete state, float64 numpy (num_envs, state_dim); see the module docstring."""
-        return self.get_state_tensor().detach().cpu().numpy().astype(np.float64)
-
-    def set_state(
-        self, state: Any, env_idx: torch.Tensor | None = None, canonical: bool | None = None
-    ) -> None:
-        """Restore states (len(env_idx) or num_envs rows), as the Obstacle Tower does (``canonical``: a
-        fresh PhysX system first, on the CPU sim). The mesh-index columns must match this env's."""
-        state = common.to_tensor(state, device=self.device).to(torch.float32)
-        if state.ndim == 1:
-            state = state[None]
-        if state.shape[1] != self.state_dim:
-            raise ValueError(f"state has {state.shape[1]} columns, expected {self.state_dim}")
+    def _check_restore(self, state: torch.Tensor, env_idx: torch.Tensor | None) -> None:
+        """The mesh-index columns must match this env's (a state of another toy set cannot be restored)."""
         ids = self._mesh_ids if env_idx is None else self._mesh_ids[env_idx]
         if not torch.equal(state[:, self.state_layout["mesh_ids"]].round(), ids.to(state.dtype)):
             raise ValueError(
                 "state belongs to another toy set: its mesh indices "
                 f"{state[:, self.state_layout['mesh_ids']].tolist()} differ from this env's {ids.tolist()}"
             )
-        if canonical is None:
-            canonical = not self.gpu_sim_enabled
-        sim = state[:, : self.state_layout["controller_target"].start]
-        if canonical:
-            if self.gpu_sim_enabled:
-                raise ValueError("canonical restores need the CPU sim")
-            self._fresh_physx_system()
-            BaseEnv.set_state(self, sim, env_idx)
-            self.scene.step()  # PhysX warm-up: its first step after creation differs from later ones
-        BaseEnv.set_state(self, sim, env_idx)
-        self._set_controller_target(state[:, self.state_layout["controller_target"]], env_idx)
 
     def view(self) -> CleanupView:
         return parse_state(
@@ -617,14 +543,6 @@ class CleanupTableEnv(BaseEnv):
         )
 
     # ---- success ----------------------------------------------------------------------------------------
-    def get_info(self) -> dict:
-        """ManiSkill's per-step info; ``evaluate_on_step=False`` skips the success test (see the tower)."""
-        if self.evaluate_on_step:
-            return super().get_info()
-        return {
-            "elapsed_steps": self.elapsed_steps if not self.gpu_sim_enabled else self._elapsed_steps.clone()
-        }
-
     def evaluate(self) -> dict:
         rel = view_relations(self.view())
         in_bin = rel["in_bin"]
@@ -642,6 +560,3 @@ class CleanupTableEnv(BaseEnv):
                 obs[f"{name}_pose"] = slot.pose.raw_pose
             obs["wiper_pose"] = self.wiper.pose.raw_pose
         return obs
-
-    def compute_sparse_reward(self, obs: Any, action: torch.Tensor, info: dict) -> torch.Tensor:
-        return info["success"].to(torch.float32)

@@ -18,6 +18,7 @@ table), lowers it, releases it and retreats upwards. All are deterministic and b
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 from typing import Any
@@ -25,11 +26,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from slap_bench.abstractions.operators import GroundOperator, PlanningDomain
+from slap_bench.abstractions.operators import GroundOperator
 from slap_bench.abstractions.predicates import Predicate
-from slap_bench.abstractions.skills import Skill
 from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState
-from slap_bench.abstractions.system import System
 from slap_bench.tasks.cleanup_table.env import (
     ABOVE_Z,
     BIN_FLOOR_TOP,
@@ -50,7 +49,6 @@ from slap_bench.tasks.cleanup_table.env import (
     parse_state,
     relations,
 )
-from slap_bench.tasks.obstacle_tower import ik
 from slap_bench.tasks.obstacle_tower.env import ROBOT_BASE, quat_to_matrix
 from slap_bench.tasks.obstacle_tower.system import (
     HAND_ABOVE_TCP,
@@ -60,8 +58,9 @@ from slap_bench.tasks.obstacle_tower.system import (
     _Scene,
     _wrap,
     hand_conflict,
-    hold_action,
 )
+from slap_bench.tasks.panda import ik
+from slap_bench.tasks.panda.system import PandaTaskSystem, hold_action
 
 DOMAIN_FILE = Path(__file__).with_name("domain.pddl")
 
@@ -409,71 +408,35 @@ SKILLS = {"Reach": ReachSkill, "Grasp": GraspSkill, "Lift": LiftSkill, "Drop": D
 
 
 # ---- the system -----------------------------------------------------------------------------------------
-class CleanupTableSystem(System):
+class CleanupTableSystem(PandaTaskSystem):
     """Cleanup Table: env factory, predicates, operators, skills and goal. ``env_kwargs`` go to
     :class:`~slap_bench.tasks.cleanup_table.env.CleanupTableEnv` (``toys``, ``num_toys``, ``toy_mass``,
-    ``friction``). Objects are named after env 0's toy meshes."""
+    ``friction``). Objects are named after env 0's toy meshes. The settle step after a reset (see
+    ``PandaTaskSystem.reset``) also lets the toys settle by their 1 mm gap."""
 
     name = "cleanup_table"
-    robot_type = "robot"
+    env_cls = CleanupTableEnv
+    features = FEATURES
+    skills = {name: functools.partial(cls, name) for name, cls in SKILLS.items()}
+    max_episode_steps = MAX_EPISODE_STEPS
 
     def __init__(self, sim_backend: str = "physx_cpu", **env_kwargs: Any) -> None:
-        self.env_kwargs = dict(env_kwargs)
-        self.sim_backend = sim_backend
-        self.max_batch_envs = 1 if sim_backend == "physx_cpu" else 4096
-        self.domain = PlanningDomain.from_file(DOMAIN_FILE)
-        self.predicates = PREDICATES
-        if sim_backend == "physx_cpu":
-            torch.set_num_threads(1)  # tiny tensors: intra-op threads only add latency on a CPU sim
-        probe = CleanupTableEnv(num_envs=1, obs_mode="none", sim_backend="physx_cpu", **self.env_kwargs)
-        self.toys = probe.toys
-        self.toy_names = probe.env0_toys
-        self.state_dim = probe.state_dim
-        probe.close()
+        super().__init__(sim_backend, DOMAIN_FILE, PREDICATES, env_kwargs)
         self.toy_points = mesh_points(self.toys)
         self.wiper_points = mesh_points([WIPER_MESH])[0]
-        self.max_episode_steps = MAX_EPISODE_STEPS
         self._objects = (ROBOT, TABLE, BIN, *(Object(n, "obj") for n in self.toy_names), WIPER)
 
-    def make_env(self, num_envs: int = 1, render: bool = False) -> CleanupTableEnv:
-        return CleanupTableEnv(
-            num_envs=num_envs,
-            obs_mode="none",
-            reward_mode="none",
-            evaluate_on_step=False,
-            sim_backend=self.sim_backend,
-            render_mode="rgb_array" if render else None,
-            render_backend="cpu" if render else "none",
-            **self.env_kwargs,
-        )
-
-    @property
-    def objects(self) -> tuple[Object, ...]:
-        return self._objects
+    def _read_probe(self, probe: CleanupTableEnv) -> None:
+        self.toys = probe.toys
+        self.toy_names = probe.env0_toys
 
     @property
     def movables(self) -> tuple[Object, ...]:
         return self._objects[1 + _FIXED :]
 
-    @property
-    def feature_names(self) -> dict[str, tuple[str, ...]]:
-        return FEATURES
-
-    def reset(self, env: CleanupTableEnv, seed: int | list[int]) -> None:
-        """Reset to the task(s) of ``seed``, then take one hold-still step (gripper open): PhysX needs
-        one step after a reset before restores are repeatable, and the toys settle by their 1 mm gap."""
-        env.reset(seed=seed)
-        env.step(hold_action(env.num_envs))
-
     def state_from_array(self, states: Any) -> ObjectCentricState:
         """Object-centric view of flat state vectors ``(B, state_dim)`` (numpy or torch)."""
-        if isinstance(states, np.ndarray):
-            states = torch.from_numpy(np.ascontiguousarray(states, dtype=np.float32))
-        states = states.to(torch.float32)
-        if states.ndim == 1:
-            states = states[None]
-        if states.shape[1] != self.state_dim:
-            raise ValueError(f"state has {states.shape[1]} columns, expected {self.state_dim}")
+        states = self.flat_states(states)
         view = parse_state(states, self.toy_points, self.wiper_points)
         batch, dev, dt = states.shape[0], states.device, states.dtype
         holding = view.held.any(dim=1, keepdim=True).to(dt)
@@ -511,18 +474,9 @@ class CleanupTableSystem(System):
         obj = torch.cat([fixed, movable], dim=1)
         return ObjectCentricState(self._objects, {"robot": robot, "obj": obj}, FEATURES)
 
-    def perceive(self, env: CleanupTableEnv) -> ObjectCentricState:
-        return self.state_from_array(env.get_state_tensor())
-
     def goal(self) -> AbstractState:
         atoms = {GroundAtom("On", (o, BIN)) for o in self.movables}
         return frozenset(atoms | {GroundAtom("GripperEmpty", (ROBOT,))})
-
-    def skill(self, operator_name: str) -> Skill:
-        try:
-            return SKILLS[operator_name](operator_name)
-        except KeyError:
-            raise KeyError(f"no skill for operator {operator_name!r}; skills: {sorted(SKILLS)}") from None
 
 
 def _fixed_row(center: tuple[float, float, float], bottom: float, top: float) -> list[float]:

@@ -39,23 +39,18 @@ from typing import Any
 import numpy as np
 import sapien
 import torch
-from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import sapien_utils
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.pose import Pose
 
-from slap_bench.tasks.obstacle_tower import ik
 from slap_bench.tasks.obstacle_tower.env import (
-    AGENT_UID,
-    CONTROL_MODE,
-    ROBOT_BASE,
     ObstacleTowerEnv,
-    _check_range,
-    _yaw_quat,
     held_flags,
     quat_to_matrix,
 )
+from slap_bench.tasks.panda import ik
+from slap_bench.tasks.panda.env import ROBOT_BASE, PandaTaskEnv, check_range, yaw_quat
 
 __all__ = [
     "ENV_ID",
@@ -257,37 +252,23 @@ class ClutteredDrawerEnv(ObstacleTowerEnv):
     ``cabinet_y`` (m, -0.1-0.1, default 0); ``evaluate_on_step=False`` skips the success test in ``step``.
     """
 
-    SUPPORTED_ROBOTS = [AGENT_UID]
-    SUPPORTED_REWARD_MODES = ["sparse", "none"]
-
     def __init__(
         self,
         *args: Any,
-        robot_uids: str = AGENT_UID,
         num_clutter: int = 0,
         drawer_open: float = 0.25,
         cabinet_y: float = 0.0,
-        evaluate_on_step: bool = True,
         **kwargs: Any,
     ) -> None:
-        _check_range("num_clutter", num_clutter, VALID_NUM_CLUTTER, integer=True)
-        _check_range("drawer_open", drawer_open, VALID_DRAWER_OPEN, integer=False)
-        _check_range("cabinet_y", cabinet_y, VALID_CABINET_Y, integer=False)
-        if robot_uids != AGENT_UID:
-            raise ValueError(f"robot_uids must be {AGENT_UID!r}, got {robot_uids!r}")
-        mode = kwargs.pop("control_mode", CONTROL_MODE)
-        if mode != CONTROL_MODE:
-            raise ValueError(f"control_mode must be {CONTROL_MODE!r} (the task's one action space), got {mode!r}")
-        kwargs.setdefault("render_backend", "none")
+        check_range("num_clutter", num_clutter, VALID_NUM_CLUTTER, integer=True)
+        check_range("drawer_open", drawer_open, VALID_DRAWER_OPEN, integer=False)
+        check_range("cabinet_y", cabinet_y, VALID_CABINET_Y, integer=False)
         self.num_clutter = int(num_clutter)
         self.drawer_open = float(drawer_open)
         self.cabinet_y = float(cabinet_y)
         self.block_names = block_names_for(self.num_clutter)
-        self.evaluate_on_step = bool(evaluate_on_step)
-        # BaseEnv directly: the tower's __init__ validates the tower's kwargs
-        BaseEnv.__init__(self, *args, robot_uids=robot_uids, control_mode=CONTROL_MODE, **kwargs)
-        self.state_layout = self._compute_state_layout()
-        self.state_dim = self.state_layout["controller_target"].stop
+        # the Panda base directly: the tower's __init__ validates the tower's kwargs
+        PandaTaskEnv.__init__(self, *args, **kwargs)
 
     @property
     def _default_human_render_camera_configs(self) -> CameraConfig:
@@ -351,21 +332,14 @@ class ClutteredDrawerEnv(ObstacleTowerEnv):
         # robot cannot nudge it while working inside
         self.drawer_joint.set_drive_properties(stiffness=2000.0, damping=200.0)
 
-    def _compute_state_layout(self) -> dict[str, slice]:
-        layout: dict[str, slice] = {}
-        start = 0
-        raw = self._init_raw_state
-        for name, value in raw["actors"].items():
-            layout[name] = slice(start, start + value.shape[-1])
-            start += value.shape[-1]
-        arts = list(raw["articulations"].items())
-        for (_, value), key in zip(arts, ("robot", "cabinet"), strict=True):
-            layout[key] = slice(start, start + value.shape[-1])
-            start += value.shape[-1]
-        layout["controller_target"] = slice(start, start + 7)
-        if list(raw["actors"]) != self.block_names or start + 7 != state_dim_for(len(self.block_names)):
-            raise RuntimeError(f"unexpected state registry: {list(raw['actors'])}, {[a for a, _ in arts]}")
-        return layout
+    def _state_actor_names(self) -> list[str]:
+        return list(self.block_names)
+
+    def _state_articulation_names(self) -> tuple[str, ...]:
+        return ("robot", "cabinet")
+
+    def _expected_state_dim(self) -> int:
+        return state_dim_for(len(self.block_names))
 
     # ---- episodes -------------------------------------------------------------------------------------
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict) -> None:
@@ -379,7 +353,7 @@ class ClutteredDrawerEnv(ObstacleTowerEnv):
             self.cabinet.set_qvel(torch.zeros((b, 1)))
             self.drawer_joint.set_drive_target(torch.full((b,), self.drawer_open))
             for i, block in enumerate(self.blocks):
-                block.set_pose(Pose.create_from_pq(p=blocks[:, i, :3], q=_yaw_quat(blocks[:, i, 3])))
+                block.set_pose(Pose.create_from_pq(p=blocks[:, i, :3], q=yaw_quat(blocks[:, i, 3])))
                 block.set_linear_velocity(torch.zeros((b, 3)))
                 block.set_angular_velocity(torch.zeros((b, 3)))
             qpos = torch.tensor([*ik.Q_REST, 0.04, 0.04], dtype=torch.float32).repeat(b, 1)

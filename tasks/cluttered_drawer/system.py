@@ -30,22 +30,18 @@ from typing import Any
 import numpy as np
 import torch
 
-from slap_bench.abstractions.operators import GroundOperator, PlanningDomain
+from slap_bench.abstractions.operators import GroundOperator
 from slap_bench.abstractions.predicates import Predicate
-from slap_bench.abstractions.skills import Skill
 from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState
-from slap_bench.abstractions.system import System
 from slap_bench.tasks.cluttered_drawer.env import (
     BLOCK_HALF,
     DRAWER_INNER_HALF,
     MAX_EPISODE_STEPS,
     TOP_HALF,
     ClutteredDrawerEnv,
-    block_names_for,
     parse_state,
     surface_contact,
 )
-from slap_bench.tasks.obstacle_tower import ik
 from slap_bench.tasks.obstacle_tower.env import ROBOT_BASE
 from slap_bench.tasks.obstacle_tower.system import (
     FEATURES,
@@ -57,8 +53,9 @@ from slap_bench.tasks.obstacle_tower.system import (
     _wrap,
     best_yaw,
     hand_conflict,
-    hold_action,
 )
+from slap_bench.tasks.panda import ik
+from slap_bench.tasks.panda.system import PandaTaskSystem
 
 DOMAIN_FILE = Path(__file__).with_name("domain.pddl")
 
@@ -417,70 +414,38 @@ def _check_noise(low: float | None, high: float | None) -> tuple[float, float] |
     return float(low), float(high)  # type: ignore[arg-type]
 
 
-class ClutteredDrawerSystem(System):
+class ClutteredDrawerSystem(PandaTaskSystem):
     """Cluttered Drawer: env factory, predicates, operators, skills and goal. ``env_kwargs`` go to
     :class:`~slap_bench.tasks.cluttered_drawer.env.ClutteredDrawerEnv` (``num_clutter``, ``drawer_open``,
     ``cabinet_y``); ``noise_low=c1``, ``noise_high=c2`` (both or neither) and ``noise_seed`` give the noisy
     Blocking predicates (scalar kwargs, so that results files record them as the split does)."""
 
     name = "cluttered_drawer"
-    robot_type = "robot"
+    env_cls = ClutteredDrawerEnv
+    features = FEATURES
+    skills = SKILLS
+    max_episode_steps = MAX_EPISODE_STEPS
 
     def __init__(self, sim_backend: str = "physx_cpu", noise_low: float | None = None,
                  noise_high: float | None = None, noise_seed: int = 0, **env_kwargs: Any) -> None:
         blocking_noise = _check_noise(noise_low, noise_high)
-        self._env_args = dict(env_kwargs)  # what the env itself takes
+        predicates = PREDICATES if blocking_noise is None else _make_predicates(blocking_noise, int(noise_seed))
+        super().__init__(sim_backend, DOMAIN_FILE, predicates, env_kwargs)
         # recorded with results (and hashed with the split): the env's kwargs plus the noise settings
-        self.env_kwargs = dict(env_kwargs)
         if blocking_noise is not None:
             self.env_kwargs.update(noise_low=noise_low, noise_high=noise_high)
         if noise_seed != 0:
             self.env_kwargs["noise_seed"] = int(noise_seed)
         self.blocking_noise = blocking_noise
         self.noise_seed = int(noise_seed)
-        self.sim_backend = sim_backend
-        self.max_batch_envs = 1 if sim_backend == "physx_cpu" else 4096
-        self.domain = PlanningDomain.from_file(DOMAIN_FILE)
-        self.predicates = PREDICATES if blocking_noise is None else _make_predicates(blocking_noise, self.noise_seed)
-        if sim_backend == "physx_cpu":
-            torch.set_num_threads(1)
-        self.block_names = block_names_for(int(self._env_args.get("num_clutter", 0)))
-        ClutteredDrawerEnv(num_envs=1, obs_mode="none", **self._env_args).close()  # validate the kwargs early
-        self.max_episode_steps = MAX_EPISODE_STEPS
         self._objects = (ROBOT, TABLE, DRAWER, *(Object(n, "obj") for n in self.block_names))
 
-    def make_env(self, num_envs: int = 1, render: bool = False) -> ClutteredDrawerEnv:
-        return ClutteredDrawerEnv(
-            num_envs=num_envs,
-            obs_mode="none",
-            reward_mode="none",
-            evaluate_on_step=False,
-            sim_backend=self.sim_backend,
-            render_mode="rgb_array" if render else None,
-            render_backend="cpu" if render else "none",
-            **self._env_args,
-        )
-
-    @property
-    def objects(self) -> tuple[Object, ...]:
-        return self._objects
-
-    @property
-    def feature_names(self) -> dict[str, tuple[str, ...]]:
-        return FEATURES
-
-    def reset(self, env: ClutteredDrawerEnv, seed: int | list[int]) -> None:
-        """Reset, then one hold-still step (PhysX needs one step after a reset before restores repeat)."""
-        env.reset(seed=seed)
-        env.step(hold_action(env.num_envs))
+    def _read_probe(self, probe: ClutteredDrawerEnv) -> None:
+        self.block_names = list(probe.block_names)
 
     def state_from_array(self, states: Any) -> ObjectCentricState:
         """Object-centric view of flat state vectors ``(B, state_dim)`` (numpy or torch)."""
-        if isinstance(states, np.ndarray):
-            states = torch.from_numpy(np.ascontiguousarray(states, dtype=np.float32))
-        states = states.to(torch.float32)
-        if states.ndim == 1:
-            states = states[None]
+        states = self.flat_states(states)
         view = parse_state(states, len(self.block_names))
         batch, dt, dev = states.shape[0], states.dtype, states.device
         holding = view.held.any(dim=1, keepdim=True).to(dt)
@@ -496,17 +461,9 @@ class ClutteredDrawerSystem(System):
         assert obj.shape == (batch, len(self._objects) - 1, len(OBJ_FEATURES))
         return ObjectCentricState(self._objects, {"robot": robot, "obj": obj}, FEATURES)
 
-    def perceive(self, env: ClutteredDrawerEnv) -> ObjectCentricState:
-        return self.state_from_array(env.get_state_tensor())
-
     def goal(self) -> AbstractState:
         return frozenset({GroundAtom("On", (Object("T", "obj"), TABLE)), GroundAtom("GripperEmpty", (ROBOT,))})
 
-    def skill(self, operator_name: str) -> Skill:
-        try:
-            return SKILLS[operator_name]()
-        except KeyError:
-            raise KeyError(f"no skill for operator {operator_name!r}; skills: {sorted(SKILLS)}") from None
 
 __all__ = [
     "ClutteredDrawerSystem",

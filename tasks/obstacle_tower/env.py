@@ -10,16 +10,10 @@ ManiSkill's table-top convention: the table top is the plane ``z = 0``, the robo
 region is a thin kinematic pad (``PAD_HALF = (0.03, 0.03, 0.001)``, top at ``z = 0.002``) on the table; a
 tower of ``num_obstacles`` cubes stands on it. T and ``num_distractors`` further cubes rest on the table.
 
-Action space (one for skills, shortcut policies and RL baselines alike)
--------------------------------------------------------------------------
-``Box(-1, 1, (8,))``: 7 arm joint deltas scaled by ``MAX_JOINT_DELTA = 0.087`` rad (the SLAP reference's
-per-step bound at ``action_scale = 0.015``) and one gripper command (``+1`` open, ``-1`` close, linear
-in between; ManiSkill's Panda mimic gripper). The arm controller (``pd_joint_target_delta_pos`` of the
-``panda_slap_tower`` agent) accumulates the deltas in a joint *target* that the PD drives track, so the
-arm moves the full commanded delta (about 1.5 steps behind) instead of ManiSkill's ~40 % with
-target-less delta control. The target is clipped to the joint limits and to ``MAX_TARGET_LEAD`` rad
-around the measured joints, which bounds wind-up when the arm is blocked. Control runs at 20 Hz with
-5 PhysX substeps (100 Hz).
+Action space
+------------
+The Panda's one action space (``slap_bench.tasks.panda.env``): ``Box(-1, 1, (8,))``, 7 arm joint-target
+deltas of at most ``MAX_JOINT_DELTA = 0.087`` rad and one gripper command (``+1`` open, ``-1`` close).
 
 State vector (``get_state()``: float64 numpy ``(num_envs, state_dim)``)
 -------------------------------------------------------------------------
@@ -31,42 +25,43 @@ ManiSkill's flat state followed by the arm controller's target::
     7  arm controller target joint positions
 
 ``env.state_layout`` gives the slices by name. The static table and floor are not part of the state
-(they never move). ``set_state`` restores all of it, controller target included. On the CPU sim it
-first moves every body into a fresh PhysX system (``_fresh_physx_system``) and takes one warm-up
-substep, and sleeping is disabled: stepping from a restored state is then repeatable bit for bit,
-whatever the env did before. A restore is *not* an exact continuation of the run that produced the
-state (that run's PhysX contact caches are not part of any state).
+(they never move). ``set_state`` restores all of it, controller target included, bit-repeatably on the
+CPU sim (``PandaTaskEnv.set_state``).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from copy import deepcopy
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import sapien
 import torch
-from mani_skill.agents.controllers import PDJointPosMimicControllerConfig
-from mani_skill.agents.controllers.pd_joint_pos import PDJointPosController, PDJointPosControllerConfig
-from mani_skill.agents.registration import register_agent
-from mani_skill.agents.robots.panda.panda import Panda
-from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
-from mani_skill.utils import common, sapien_utils
+from mani_skill.utils import sapien_utils
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.pose import Pose
-from mani_skill.utils.structs.types import GPUMemoryConfig, SceneConfig, SimConfig
-from sapien import physx
 
-from slap_bench.tasks.obstacle_tower import ik
+from slap_bench.tasks.panda import ik
+from slap_bench.tasks.panda.env import (
+    AGENT_UID,
+    CONTROL_MODE,
+    MAX_JOINT_DELTA,
+    ROBOT_BASE,
+    PandaSlapTower,
+    PandaTaskEnv,
+    check_range,
+    yaw_quat,
+)
 
 __all__ = [
     "ENV_ID",
     "AGENT_UID",
     "CONTROL_MODE",
+    "MAX_JOINT_DELTA",
+    "ROBOT_BASE",
     "ObstacleTowerEnv",
     "block_names_for",
     "sample_layout",
@@ -80,12 +75,9 @@ __all__ = [
 ]
 
 ENV_ID = "SlapObstacleTower-v1"
-AGENT_UID = "panda_slap_tower"
-CONTROL_MODE = "pd_joint_target_delta_pos"
 MAX_EPISODE_STEPS = 500
 
 # ---- geometry ------------------------------------------------------------------------------------------
-ROBOT_BASE = (-0.615, 0.0, 0.0)
 BLOCK_HALF = 0.025
 PAD_HALF = (0.03, 0.03, 0.001)
 PAD_TOP = 2 * PAD_HALF[2]
@@ -112,9 +104,6 @@ VALID_BLOCK_FRICTION = (0.1, 2.0)
 OBSTACLE_NAMES = ("B", "C", "D", "E")
 DISTRACTOR_NAMES = ("X", "Y", "Z")
 
-# ---- control -------------------------------------------------------------------------------------------
-MAX_JOINT_DELTA = 0.087  # rad per env step and arm joint
-MAX_TARGET_LEAD = 0.35  # rad: the joint target never leads the measured joints by more
 Q_REST = ik.Q_REST
 
 # ---- predicate thresholds (shared by evaluate() and the system's predicates) ---------------------------
@@ -309,110 +298,8 @@ def sample_layout(rng: np.random.RandomState, num_obstacles: int, num_distractor
     return Layout(region, blocks)
 
 
-def _yaw_quat(yaw: torch.Tensor) -> torch.Tensor:
-    zero = torch.zeros_like(yaw)
-    return torch.stack([torch.cos(yaw / 2), zero, zero, torch.sin(yaw / 2)], -1)
-
-
-# ---------------------------------------------------------------------------------------------------------
-# The robot and its controller
-# ---------------------------------------------------------------------------------------------------------
-class TargetDeltaJointController(PDJointPosController):
-    """Joint-delta control that accumulates a target: ``target = clip(target + delta)``, where the clip keeps
-    the target inside the joint limits and within ``max_lead`` rad of the measured joint positions."""
-
-    config: TargetDeltaJointControllerConfig
-
-    def set_action(self, action: torch.Tensor) -> None:
-        action = self._preprocess_action(action)
-        self._step = 0
-        self._start_qpos = self.qpos
-        limits = self.articulation.get_qlimits()[0, self.active_joint_indices]
-        lead = self.config.max_lead
-        target = self._target_qpos + action
-        target = torch.minimum(torch.maximum(target, self.qpos - lead), self.qpos + lead)
-        self._target_qpos = torch.minimum(torch.maximum(target, limits[:, 0]), limits[:, 1])
-        self.set_drive_targets(self._target_qpos)
-
-
-@dataclass
-class TargetDeltaJointControllerConfig(PDJointPosControllerConfig):
-    max_lead: float = MAX_TARGET_LEAD
-    controller_cls = TargetDeltaJointController
-
-
-@register_agent(override=True)
-class PandaSlapTower(Panda):
-    """ManiSkill's Panda with one control mode: bounded joint-target deltas plus the mimic gripper."""
-
-    uid = AGENT_UID
-
-    @property
-    def _controller_configs(self) -> dict:
-        arm = TargetDeltaJointControllerConfig(
-            self.arm_joint_names,
-            lower=-MAX_JOINT_DELTA,
-            upper=MAX_JOINT_DELTA,
-            stiffness=self.arm_stiffness,
-            damping=self.arm_damping,
-            force_limit=self.arm_force_limit,
-            use_delta=True,
-            use_target=True,
-        )
-        gripper = PDJointPosMimicControllerConfig(
-            self.gripper_joint_names,
-            lower=-0.01,
-            upper=0.04,
-            stiffness=self.gripper_stiffness,
-            damping=self.gripper_damping,
-            force_limit=self.gripper_force_limit,
-            mimic={"panda_finger_joint2": {"joint": "panda_finger_joint1"}},
-        )
-        return deepcopy({CONTROL_MODE: dict(arm=arm, gripper=gripper)})
-
-
-# ---------------------------------------------------------------------------------------------------------
-# The task
-# ---------------------------------------------------------------------------------------------------------
-def _check_range(name: str, value: Any, valid: tuple, integer: bool) -> None:
-    lo, hi = valid
-    if integer:
-        ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool) and lo <= value <= hi
-        if not ok:
-            raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
-    else:
-        ok = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
-        if not ok or not (lo <= float(value) <= hi) or not math.isfinite(float(value)):
-            raise ValueError(f"{name} must be a number in [{lo}, {hi}], got {value!r}")
-
-
-def sim_state_tensor(env: BaseEnv) -> torch.Tensor:
-    """ManiSkill's flat sim state, ``flatten_state_dict(scene.get_sim_state())``: on the CPU sim read straight
-    from the PhysX bodies (the same float32 values, measured equal; 0.05 ms instead of 0.54 ms per call,
-    which matters because the planner perceives the state after every simulated step)."""
-    if env.gpu_sim_enabled:
-        return common.flatten_state_dict(env.scene.get_sim_state(), use_torch=True)
-    parts: list[np.ndarray] = []
-    registry = env.scene.state_dict_registry
-    for actor in registry.actors.values():
-        if actor.px_body_type == "static":
-            continue
-        pose = actor._objs[0].pose
-        if actor.px_body_type == "dynamic":
-            body = actor._bodies[0]
-            parts += [pose.p, pose.q, body.linear_velocity, body.angular_velocity]
-        else:
-            parts += [pose.p, pose.q, np.zeros(6, np.float32)]
-    for articulation in registry.articulations.values():
-        root = articulation.root._objs[0]
-        pose = root.entity_pose
-        px = articulation._objs[0]
-        parts += [pose.p, pose.q, root.linear_velocity, root.angular_velocity, px.qpos, px.qvel]
-    return torch.from_numpy(np.concatenate(parts).astype(np.float32))[None].to(env.device)
-
-
 @register_env(ENV_ID, max_episode_steps=MAX_EPISODE_STEPS)
-class ObstacleTowerEnv(BaseEnv):
+class ObstacleTowerEnv(PandaTaskEnv):
     """
     **Task Description:**
     A Franka Panda must put the target block T (green) on a target pad (red). A tower of
@@ -439,71 +326,35 @@ class ObstacleTowerEnv(BaseEnv):
     ``evaluate_on_step=False`` skips the success test inside ``step`` (see ``get_info``).
     """
 
-    SUPPORTED_ROBOTS = [AGENT_UID]
-    SUPPORTED_REWARD_MODES = ["sparse", "none"]
     agent: PandaSlapTower
 
     def __init__(
         self,
         *args: Any,
-        robot_uids: str = AGENT_UID,
         num_obstacles: int = 3,
         num_distractors: int = 0,
         block_mass: float = 0.5,
         block_friction: float = 0.9,
-        evaluate_on_step: bool = True,
         **kwargs: Any,
     ) -> None:
-        _check_range("num_obstacles", num_obstacles, VALID_NUM_OBSTACLES, integer=True)
-        _check_range("num_distractors", num_distractors, VALID_NUM_DISTRACTORS, integer=True)
-        _check_range("block_mass", block_mass, VALID_BLOCK_MASS, integer=False)
-        _check_range("block_friction", block_friction, VALID_BLOCK_FRICTION, integer=False)
-        if robot_uids != AGENT_UID:
-            raise ValueError(f"robot_uids must be {AGENT_UID!r}, got {robot_uids!r}")
-        mode = kwargs.pop("control_mode", CONTROL_MODE)
-        if mode != CONTROL_MODE:
-            raise ValueError(f"control_mode must be {CONTROL_MODE!r} (the task's one action space), got {mode!r}")
-        kwargs.setdefault("render_backend", "none")
+        check_range("num_obstacles", num_obstacles, VALID_NUM_OBSTACLES, integer=True)
+        check_range("num_distractors", num_distractors, VALID_NUM_DISTRACTORS, integer=True)
+        check_range("block_mass", block_mass, VALID_BLOCK_MASS, integer=False)
+        check_range("block_friction", block_friction, VALID_BLOCK_FRICTION, integer=False)
         self.num_obstacles = int(num_obstacles)
         self.num_distractors = int(num_distractors)
         self.block_mass = float(block_mass)
         self.block_friction = float(block_friction)
         self.block_names = block_names_for(self.num_obstacles, self.num_distractors)
-        self.evaluate_on_step = bool(evaluate_on_step)
-        super().__init__(*args, robot_uids=robot_uids, control_mode=CONTROL_MODE, **kwargs)
-        self.state_layout = self._compute_state_layout()
-        self.state_dim = self.state_layout["controller_target"].stop
+        super().__init__(*args, **kwargs)
 
     # ---- configuration --------------------------------------------------------------------------------
-    @property
-    def _default_sim_config(self) -> SimConfig:
-        n = max(self.num_envs, 1)
-        return SimConfig(
-            sim_freq=100,
-            control_freq=20,
-            # no sleeping: a body's wake counter is PhysX state outside get_state(), so with sleeping on,
-            # a block could fall asleep at different times after the same restore (measured)
-            scene_config=SceneConfig(sleep_threshold=0.0),
-            gpu_memory_config=GPUMemoryConfig(
-                max_rigid_contact_count=max(2**19, n * 1024),
-                max_rigid_patch_count=max(2**18, n * 512),
-                found_lost_pairs_capacity=2**25,
-            ),
-        )
-
-    @property
-    def _default_sensor_configs(self) -> list:
-        return []
-
     @property
     def _default_human_render_camera_configs(self) -> CameraConfig:
         pose = sapien_utils.look_at([0.45, 0.55, 0.55], [-0.1, 0.0, 0.08])
         return CameraConfig("render_camera", pose, 512, 512, 1.0, 0.01, 100)
 
     # ---- building -------------------------------------------------------------------------------------
-    def _load_agent(self, options: dict) -> None:
-        super()._load_agent(options, sapien.Pose(p=list(ROBOT_BASE)))
-
     def _box(self, name: str, half: Sequence[float], color: Sequence[float], kind: str, pose: sapien.Pose,
              density: float = 1000.0, friction: float = 0.5):
         builder = self.scene.create_actor_builder()
@@ -533,21 +384,11 @@ class ObstacleTowerEnv(BaseEnv):
             pose = sapien.Pose(p=[0.2, -0.5 + 0.12 * i, BLOCK_HALF])
             self.blocks.append(self._box(name, [BLOCK_HALF] * 3, color, "dynamic", pose, density, self.block_friction))
 
-    def _compute_state_layout(self) -> dict[str, slice]:
-        layout: dict[str, slice] = {}
-        start = 0
-        raw = self._init_raw_state
-        for name, value in raw["actors"].items():
-            layout[name] = slice(start, start + value.shape[-1])
-            start += value.shape[-1]
-        for value in raw["articulations"].values():
-            layout["robot"] = slice(start, start + value.shape[-1])
-            start += value.shape[-1]
-        layout["controller_target"] = slice(start, start + 7)
-        expected = ["target", *self.block_names]
-        if list(raw["actors"]) != expected or start + 7 != state_dim_for(len(self.block_names)):  # fail loudly if ManiSkill ever reorders its registry
-            raise RuntimeError(f"unexpected actor order in the state: {list(raw['actors'])}, expected {expected}")
-        return layout
+    def _state_actor_names(self) -> list[str]:
+        return ["target", *self.block_names]
+
+    def _expected_state_dim(self) -> int:
+        return state_dim_for(len(self.block_names))
 
     # ---- episodes -------------------------------------------------------------------------------------
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict) -> None:
@@ -558,97 +399,16 @@ class ObstacleTowerEnv(BaseEnv):
             region = torch.tensor(np.stack([lay.region_xy for lay in layouts]), dtype=torch.float32)
             blocks = torch.tensor(np.stack([lay.blocks for lay in layouts]), dtype=torch.float32)  # (b, m, 4)
             pad_p = torch.cat([region, torch.full((b, 1), PAD_HALF[2])], dim=1)
-            self.pad.set_pose(Pose.create_from_pq(p=pad_p, q=_yaw_quat(torch.zeros(b))))
+            self.pad.set_pose(Pose.create_from_pq(p=pad_p, q=yaw_quat(torch.zeros(b))))
             for i, block in enumerate(self.blocks):
-                block.set_pose(Pose.create_from_pq(p=blocks[:, i, :3], q=_yaw_quat(blocks[:, i, 3])))
+                block.set_pose(Pose.create_from_pq(p=blocks[:, i, :3], q=yaw_quat(blocks[:, i, 3])))
                 block.set_linear_velocity(torch.zeros((b, 3)))
                 block.set_angular_velocity(torch.zeros((b, 3)))
             qpos = torch.tensor([*Q_REST, 0.04, 0.04], dtype=torch.float32).repeat(b, 1)
             self.agent.reset(qpos)
             self.agent.robot.set_pose(sapien.Pose(p=list(ROBOT_BASE)))
 
-    # ---- state ----------------------------------------------------------------------------------------
-    def get_state_tensor(self) -> torch.Tensor:
-        """The flat state (num_envs, state_dim) as a float32 tensor on the sim device."""
-        sim = sim_state_tensor(self)
-        target = self.agent.controller.controllers["arm"]._target_qpos
-        return torch.cat([sim, target.to(sim.dtype)], dim=1)
-
-    def get_state(self) -> np.ndarray:  # noqa: D401 - SlapEnv protocol
-        """The complete state, float64 numpy (num_envs, state_dim); see the module docstring."""
-        return self.get_state_tensor().detach().cpu().numpy().astype(np.float64)
-
-    def set_state(self, state: Any, env_idx: torch.Tensor | None = None, canonical: bool | None = None) -> None:
-        """Restore states (len(env_idx) or num_envs rows) including the arm controller's target.
-
-        ``canonical`` (default: on the CPU sim) first gives PhysX a clean slate (see ``_fresh_physx_system``),
-        which makes stepping from the restored state independent of the env's history, bit for bit, with or
-        without rendering. It is off on the GPU sim (all envs share one PhysX system there)."""
-        state = common.to_tensor(state, device=self.device).to(torch.float32)
-        if state.ndim == 1:
-            state = state[None]
-        if state.shape[1] != self.state_dim:
-            raise ValueError(f"state has {state.shape[1]} columns, expected {self.state_dim}")
-        if canonical is None:
-            canonical = not self.gpu_sim_enabled
-        sim = state[:, : self.state_layout["controller_target"].start]
-        if canonical:
-            if self.gpu_sim_enabled:
-                raise ValueError("canonical restores need the CPU sim")
-            self._fresh_physx_system()
-            BaseEnv.set_state(self, sim, env_idx)
-            self.scene.step()  # PhysX warm-up: its first step after creation differs from later ones
-        BaseEnv.set_state(self, sim, env_idx)
-        self._set_controller_target(state[:, self.state_layout["controller_target"]], env_idx)
-
-    def _fresh_physx_system(self) -> None:
-        """Move every entity, in creation order, into a newly created PhysX CPU system (about 0.5 ms).
-
-        PhysX keeps state that ``get_state`` cannot see: contact pairs with their caches and the order in
-        which its solver visits them (set by the history of pair creation and removal). Restoring only
-        poses and velocities therefore gives trajectories that depend, by up to ~1e-4 m, on what the env
-        did before (measured: 33 of 48 restores differed). A fresh system has no such history; with
-        sleeping disabled (see ``_default_sim_config``) the next steps are a function of the state alone
-        (measured: 0 of 48 differed, across envs and histories)."""
-        old = self.scene.sub_scenes[0]
-        entities = list(old.entities)
-        timestep = self.scene.px.timestep
-        self._set_scene_config()  # the global PhysX config that new systems are created with
-        px = physx.PhysxCpuSystem()
-        # the render system carries over: it only mirrors poses (measured: the same trajectories as headless)
-        scene = sapien.Scene([px, old.render_system] if self.scene.can_render() else [px])
-        for entity in entities:
-            entity.remove_from_scene()
-        for entity in entities:
-            scene.add_entity(entity)
-        px.timestep = timestep
-        self.scene.sub_scenes[0] = scene
-        self.scene.px = px
-
-    def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None) -> None:
-        super().set_state_dict(state, env_idx)
-        if "controller" in state:
-            self._set_controller_target(common.to_tensor(state["controller"]["arm"]["target_qpos"],
-                                                         device=self.device), env_idx)
-
-    def _set_controller_target(self, target: torch.Tensor, env_idx: torch.Tensor | None) -> None:
-        arm = self.agent.controller.controllers["arm"]
-        if env_idx is None:
-            arm._target_qpos = target.clone()
-        else:
-            new = arm._target_qpos.clone()
-            new[env_idx] = target
-            arm._target_qpos = new
-
     # ---- success ----------------------------------------------------------------------------------------
-    def get_info(self) -> dict:
-        """ManiSkill's per-step info; with ``evaluate_on_step=False`` (planning and RL through
-        ``ObstacleTowerSystem``, which perceive the state themselves) the success test is skipped, so
-        ``step`` reports ``terminated = False`` and callers ask ``evaluate()`` when they need it."""
-        if self.evaluate_on_step:
-            return super().get_info()
-        return {"elapsed_steps": self.elapsed_steps if not self.gpu_sim_enabled else self._elapsed_steps.clone()}
-
     def evaluate(self) -> dict:
         """Success as a pure function of the state vector (the system's predicates read the same view)."""
         view = parse_state(self.get_state_tensor(), len(self.block_names))
@@ -669,6 +429,3 @@ class ObstacleTowerEnv(BaseEnv):
             for name, block in zip(self.block_names, self.blocks, strict=True):
                 obs[f"{name}_pose"] = block.pose.raw_pose
         return obs
-
-    def compute_sparse_reward(self, obs: Any, action: torch.Tensor, info: dict) -> torch.Tensor:
-        return info["success"].to(torch.float32)

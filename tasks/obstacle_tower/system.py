@@ -29,12 +29,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from slap_bench.abstractions.operators import GroundOperator, PlanningDomain
+from slap_bench.abstractions.operators import GroundOperator
 from slap_bench.abstractions.predicates import Predicate
 from slap_bench.abstractions.skills import Skill
 from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, ObjectCentricState
-from slap_bench.abstractions.system import System
-from slap_bench.tasks.obstacle_tower import ik
 from slap_bench.tasks.obstacle_tower.env import (
     BLOCK_HALF,
     BLOCK_X_RANGE,
@@ -51,6 +49,8 @@ from slap_bench.tasks.obstacle_tower.env import (
     parse_state,
     quat_to_matrix,
 )
+from slap_bench.tasks.panda import ik
+from slap_bench.tasks.panda.system import PandaTaskSystem, hold_action
 
 DOMAIN_FILE = Path(__file__).with_name("domain.pddl")
 
@@ -465,62 +465,27 @@ SKILLS = {
 
 
 # ---- the system -----------------------------------------------------------------------------------------
-class ObstacleTowerSystem(System):
+class ObstacleTowerSystem(PandaTaskSystem):
     """Obstacle Tower: env factory, predicates, operators, skills and goal. ``env_kwargs`` go to
     :class:`~slap_bench.tasks.obstacle_tower.env.ObstacleTowerEnv` (``num_obstacles``,
     ``num_distractors``, ``block_mass``, ``block_friction``)."""
 
     name = "obstacle_tower"
-    robot_type = "robot"
+    env_cls = ObstacleTowerEnv
+    features = FEATURES
+    skills = SKILLS
+    max_episode_steps = MAX_EPISODE_STEPS
 
     def __init__(self, sim_backend: str = "physx_cpu", **env_kwargs: Any) -> None:
-        self.env_kwargs = dict(env_kwargs)
-        self.sim_backend = sim_backend
-        self.max_batch_envs = 1 if sim_backend == "physx_cpu" else 4096  # PhysX CPU: one env per process
-        self.domain = PlanningDomain.from_file(DOMAIN_FILE)
-        self.predicates = PREDICATES
-        if sim_backend == "physx_cpu":
-            torch.set_num_threads(1)  # tiny tensors: intra-op threads only add latency on a CPU sim
-        probe = ObstacleTowerEnv(num_envs=1, obs_mode="none", sim_backend="physx_cpu", **self.env_kwargs)
-        self.block_names = list(probe.block_names)
-        self.state_dim = probe.state_dim
-        probe.close()
-        self.max_episode_steps = MAX_EPISODE_STEPS
+        super().__init__(sim_backend, DOMAIN_FILE, PREDICATES, env_kwargs)
         self._objects = (ROBOT, TABLE, TARGET, *(Object(n, "obj") for n in self.block_names))
 
-    def make_env(self, num_envs: int = 1, render: bool = False) -> ObstacleTowerEnv:
-        return ObstacleTowerEnv(
-            num_envs=num_envs,
-            obs_mode="none",
-            reward_mode="none",
-            evaluate_on_step=False,
-            sim_backend=self.sim_backend,
-            render_mode="rgb_array" if render else None,
-            render_backend="cpu" if render else "none",
-            **self.env_kwargs,
-        )
-
-    @property
-    def objects(self) -> tuple[Object, ...]:
-        return self._objects
-
-    @property
-    def feature_names(self) -> dict[str, tuple[str, ...]]:
-        return FEATURES
-
-    def reset(self, env: ObstacleTowerEnv, seed: int | list[int]) -> None:
-        """Reset to the task(s) of ``seed``, then take one hold-still step (gripper open): PhysX needs
-        one step after a reset before restores are repeatable."""
-        env.reset(seed=seed)
-        env.step(hold_action(env.num_envs))
+    def _read_probe(self, probe: ObstacleTowerEnv) -> None:
+        self.block_names = list(probe.block_names)
 
     def state_from_array(self, states: Any) -> ObjectCentricState:
         """Object-centric view of flat state vectors ``(B, state_dim)`` (numpy or torch)."""
-        if isinstance(states, np.ndarray):
-            states = torch.from_numpy(np.ascontiguousarray(states, dtype=np.float32))
-        states = states.to(torch.float32)
-        if states.ndim == 1:
-            states = states[None]
+        states = self.flat_states(states)
         view = parse_state(states, len(self.block_names))
         batch = states.shape[0]
         holding = view.held.any(dim=1, keepdim=True).to(states.dtype)
@@ -539,25 +504,9 @@ class ObstacleTowerSystem(System):
         assert obj.shape == (batch, len(self._objects) - 1, len(OBJ_FEATURES))
         return ObjectCentricState(self._objects, {"robot": robot, "obj": obj}, FEATURES)
 
-    def perceive(self, env: ObstacleTowerEnv) -> ObjectCentricState:
-        return self.state_from_array(env.get_state_tensor())
-
     def goal(self) -> AbstractState:
         t = Object("T", "obj")
         return frozenset({GroundAtom("On", (t, TARGET)), GroundAtom("GripperEmpty", (ROBOT,))})
-
-    def skill(self, operator_name: str) -> Skill:
-        try:
-            return SKILLS[operator_name]()
-        except KeyError:
-            raise KeyError(f"no skill for operator {operator_name!r}; skills: {sorted(SKILLS)}") from None
-
-
-def hold_action(num_envs: int = 1) -> np.ndarray:
-    """Arm still, gripper open: the warm-up action."""
-    action = np.zeros((num_envs, 8), dtype=np.float32)
-    action[:, 7] = 1.0
-    return action
 
 
 __all__ = [
