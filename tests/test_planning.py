@@ -110,21 +110,25 @@ def make_graph(n: int, edges: list[tuple[int, int, str]], goals: set[int]) -> Pl
     return g
 
 
-Sim = Callable[[Edge, object, tuple[int, ...]], EdgeOutcome | None]
+Sim = Callable[[Edge, object, tuple[int, ...], int | None], EdgeOutcome | None]
 
 
-def recording(fn: Callable[[Edge, object, tuple[int, ...]], EdgeOutcome | None], log: list) -> Sim:
-    def simulate(edge, state, path):
+def recording(fn: Sim, log: list) -> Sim:
+    def simulate(edge, state, path, budget=None):
         log.append((edge.label, path, state))
-        return fn(edge, state, path)
+        return fn(edge, state, path, budget)
 
     return simulate
 
 
 def fixed_costs(costs: dict[str, int | None]) -> Sim:
-    def simulate(edge, state, path):
+    """Edge costs by label; like a simulator, an edge that needs more steps than its budget fails."""
+
+    def simulate(edge, state, path, budget=None):
         c = costs[edge.label]
-        return None if c is None else EdgeOutcome(c, (*state, edge.label))
+        if c is None or (budget is not None and c > budget):
+            return None
+        return EdgeOutcome(c, (*state, edge.label))
 
     return simulate
 
@@ -147,7 +151,7 @@ def test_shortest_plan_failure_drops_edge_for_that_path_only():
     # 2->3 fails when the path went through node 1, succeeds when it came straight from 0.
     g = make_graph(4, [(0, 1, "a"), (0, 2, "b"), (1, 2, "c"), (2, 3, "d")], {3})
 
-    def simulate(edge, state, path):
+    def simulate(edge, state, path, budget=None):
         if edge.label == "d" and 1 in path:
             return None
         return EdgeOutcome({"a": 1, "b": 3, "c": 1, "d": 1}[edge.label], (*state, edge.label))
@@ -182,7 +186,7 @@ def test_shortest_plan_reexpansion_finds_costlier_arrival_with_cheaper_continuat
     # 2->3 costs 100 from a slow arrival and 1 from a fast one.
     g = make_graph(4, [(0, 2, "a"), (0, 1, "b"), (1, 2, "c"), (2, 3, "d")], {3})
 
-    def simulate(edge, state, path):
+    def simulate(edge, state, path, budget=None):
         if edge.label == "d":
             return EdgeOutcome(1 if state == "fast" else 100, "done")
         return EdgeOutcome({"a": 1, "b": 1, "c": 2}[edge.label], "fast" if edge.label == "c" else "slow")
@@ -203,7 +207,7 @@ def test_shortest_plan_expansion_limit_counts_per_node():
     g = make_graph(5, [(0, 3, "a"), (0, 1, "b"), (1, 3, "c"), (0, 2, "d"), (2, 3, "e"), (3, 4, "f")], {4})
     cost = {"a": 1, "b": 1, "c": 1, "d": 1, "e": 2}
 
-    def simulate(edge, state, path):
+    def simulate(edge, state, path, budget=None):
         if edge.label == "f":
             return EdgeOutcome(1 if state == "e" else 50, "goal")
         return EdgeOutcome(cost[edge.label], edge.label)
@@ -245,6 +249,25 @@ def test_shortest_plan_does_not_push_labels_costlier_than_best():
     assert "c" not in [label for label, _, _ in log]
 
 
+def test_shortest_plan_bounds_simulations_by_the_best_goal_path():
+    # The goal is found at cost 4 (0->3); expanding node 1 (cost 1) leaves 2 useful steps for its edges, and
+    # node 2 (cost 3) has none left, so its edge is not simulated at all.
+    g = make_graph(5, [(0, 3, "a"), (0, 1, "b"), (0, 2, "c"), (1, 3, "d"), (1, 4, "e"), (2, 3, "f")], {3})
+    budgets: list = []
+
+    def simulate(edge, state, path, budget=None):
+        budgets.append((edge.label, budget))
+        return fixed_costs({"a": 4, "b": 1, "c": 3, "d": 3, "e": 1, "f": 0})(edge, state, path, budget)
+
+    plan = shortest_plan(g, 0, (), simulate)
+    assert plan is not None and plan.cost == 4 and plan.nodes == [0, 3]  # d (1 + 3) does not beat a
+    assert budgets == [("a", None), ("b", 3), ("c", 3), ("d", 2), ("e", 2)]  # f never simulated
+    # The same plan as with unbounded simulation (every edge run to its end):
+    unbounded = shortest_plan(g, 0, (), lambda e, s, p, b: fixed_costs({"a": 4, "b": 1, "c": 3, "d": 3, "e": 1,
+                                                                         "f": 0})(e, s, p, None))
+    assert unbounded is not None and (unbounded.cost, unbounded.nodes) == (plan.cost, plan.nodes)
+
+
 def test_shortest_plan_no_goal_reachable_and_trivial_start():
     g = make_graph(3, [(0, 1, "a"), (1, 2, "b"), (0, 2, "c")], {2})
     assert shortest_plan(g, 0, (), fixed_costs({"a": 1, "b": None, "c": None})) is None
@@ -261,7 +284,7 @@ def test_explore_paths_records_distinct_states_and_skips_duplicates():
     # Two paths into node 2 (0->2 and 0->1->2); 2->3 continues.
     g = make_graph(4, [(0, 1, "a"), (0, 2, "b"), (1, 2, "c"), (2, 3, "d")], {3})
 
-    def distinct(edge, state, path):
+    def distinct(edge, state, path, budget=None):
         return EdgeOutcome(len(path), f"{state}{edge.label}")
 
     log: list = []
@@ -277,7 +300,7 @@ def test_explore_paths_records_distinct_states_and_skips_duplicates():
         ((0, 1, 2), 2, 3): 3,
     }
 
-    def merging(edge, state, path):  # every path into a node ends in the same state
+    def merging(edge, state, path, budget=None):  # every path into a node ends in the same state
         return EdgeOutcome(1, f"at{edge.target}")
 
     log = []

@@ -102,8 +102,10 @@ class AbstractPlanner:
             for edge in self.shortcuts(graph):
                 graph.add_edge(edge)
 
-        def simulate(edge: Edge, start: np.ndarray, path: tuple[int, ...]) -> EdgeOutcome | None:
-            rollout = self.simulator.run(edge.make_controller(), start, graph.nodes[edge.target], edge.max_steps)
+        def simulate(edge: Edge, start: np.ndarray, path: tuple[int, ...], budget: int | None) -> EdgeOutcome | None:
+            limits = [n for n in (edge.max_steps, budget) if n is not None]
+            rollout = self.simulator.run(edge.make_controller(), start, graph.nodes[edge.target],
+                                         min(limits) if limits else None)
             return EdgeOutcome(rollout.steps, rollout.end_state) if rollout.reached else None
 
         plan = shortest_plan(graph, 0, state, simulate, self.config.max_expansions_per_node)

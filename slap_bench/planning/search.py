@@ -28,6 +28,8 @@ class EdgeOutcome(Generic[S]):
 
 
 Simulate = Callable[[Edge, S, tuple[int, ...]], "EdgeOutcome[S] | None"]
+# ... with a step budget: the edge only matters if it reaches its target within ``budget`` steps (None: any)
+BudgetedSimulate = Callable[[Edge, S, tuple[int, ...], "int | None"], "EdgeOutcome[S] | None"]
 
 
 @dataclass
@@ -46,7 +48,7 @@ def shortest_plan(
     graph: PlanningGraph,
     start: int,
     start_state: S,
-    simulate: Simulate,
+    simulate: BudgetedSimulate,
     max_expansions_per_node: int | None = None,
 ) -> Plan[S] | None:
     """Path-dependent Dijkstra over (node, path) labels.
@@ -58,6 +60,12 @@ def shortest_plan(
     The search stops as soon as the cheapest open label cannot beat the best goal path found.
     An edge marked ``retry`` is skipped once an earlier edge of the same shortcut to the same node succeeded
     from the same path (parallel samples are compared; retries only replace failures).
+
+    Once a goal path is known, an edge can only help if it ends below that path's cost: it is simulated
+    with the steps left (``budget``, so that a failing edge stops there instead of running to its own
+    limit) and not at all when no step is left. Every plan it could change is costlier than the best one,
+    so the plan is the same as with unbounded simulation, except that a retry sample also replaces a sample
+    that only succeeded too late to matter.
     """
     tie = itertools.count()
     queue: list[tuple[int, int, int, tuple[int, ...], list[Edge], list[EdgeOutcome[S]], S]] = [
@@ -81,7 +89,10 @@ def shortest_plan(
         for edge in graph.forward_edges(node):
             if edge.retry and (edge.target, edge.shortcut_id) in reached:
                 continue
-            outcome = simulate(edge, state, here)
+            budget = None if best is None else best.cost - cost - 1  # steps that still beat the best path
+            if budget is not None and budget < 1:
+                break
+            outcome = simulate(edge, state, here, budget)
             simulations += 1
             if outcome is None:
                 continue
