@@ -15,19 +15,12 @@ $py -m slap_bench.run --method slap pure_planning --env $env --preset default --
 $py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 \
   --split test_clutter --out "$out"
 library="$out/$env/slap/default/seed0/shortcuts"
-# Video of test task 10000 from a copy of the trained library (its plan pushes blockers aside).
+# Video of test task 10000 from a copy of the trained library: Reach D, then one learned wiggle pushes the
+# front and back blockers aside at once (10 steps), then GraspFrontBack T and PlaceTarget (96 steps in all).
 mkdir -p "$out/video/$env/slap/default/seed0" && cp -r "$library" "$out/video/$env/slap/default/seed0/"
 $py -m slap_bench.run --method slap --env $env --preset default --task-seeds 10000 --video 1 --workers 1 \
   --out "$out/video"
-mkdir -p leaderboards/$env
-for method in slap pure_planning; do
-  for file in "$out"/$env/"$method"/default/results*.json; do
-    name="$(basename "$file" .json)"            # results or results_<split>
-    split="${name#results_}"; [ "$name" = results ] && split=test
-    dest="leaderboards/$env/${method}-default-${split}.json"
-    [ -e "$dest" ] && { echo "refusing to overwrite $dest" >&2; exit 2; }
-    $py -m slap_bench.leaderboard certify "$file" --sample 0 -o "$dest"
-  done
-done
-$py -m slap_bench.leaderboard validate leaderboards/$env/*.json
-$py -m slap_bench.leaderboard render
+mkdir -p leaderboards/$env/videos
+cp "$out/video/$env/slap/default/seed0/videos/slap_task10000.mp4" \
+  leaderboards/$env/videos/slap_seed0_task10000_wiggle_shortcut.mp4
+bash scripts/certify_results.sh "$out" $env

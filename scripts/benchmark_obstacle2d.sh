@@ -14,15 +14,4 @@ for split in test_distractors test_two_obstacles test_heavy test_stochastic test
   $py -m slap_bench.run --method slap pure_planning --env obstacle2d --preset default --seed 0 1 2 3 4 \
     --split "$split" --out "$out"
 done
-mkdir -p leaderboards/obstacle2d
-for method in slap pure_planning; do
-  for file in "$out"/obstacle2d/"$method"/default/results*.json; do
-    name="$(basename "$file" .json)"            # results or results_<split>
-    split="${name#results_}"; [ "$name" = results ] && split=test
-    dest="leaderboards/obstacle2d/${method}-default-${split}.json"
-    [ -e "$dest" ] && { echo "refusing to overwrite $dest" >&2; exit 2; }
-    $py -m slap_bench.leaderboard certify "$file" --sample 0 -o "$dest"
-  done
-done
-$py -m slap_bench.leaderboard validate leaderboards/obstacle2d/*.json
-$py -m slap_bench.leaderboard render
+bash scripts/certify_results.sh "$out" obstacle2d

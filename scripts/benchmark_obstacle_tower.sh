@@ -29,15 +29,4 @@ $py -m slap_bench.harness.budget_curve --env obstacle_tower --library "$library"
 $py -m slap_bench.harness.budget_curve --env obstacle_tower --library "$library" --split test_two_obstacles \
   --budgets 0 100000 200000 300000 400000 --workers 2 \
   --out leaderboards/obstacle_tower/plots/slap_budget_curve_two_obstacles.csv
-mkdir -p leaderboards/obstacle_tower
-for method in slap pure_planning; do
-  for file in "$out"/obstacle_tower/"$method"/default/results*.json; do
-    name="$(basename "$file" .json)"            # results or results_<split>
-    split="${name#results_}"; [ "$name" = results ] && split=test
-    dest="leaderboards/obstacle_tower/${method}-default-${split}.json"
-    [ -e "$dest" ] && { echo "refusing to overwrite $dest" >&2; exit 2; }
-    $py -m slap_bench.leaderboard certify "$file" --sample 0 -o "$dest"
-  done
-done
-$py -m slap_bench.leaderboard validate leaderboards/obstacle_tower/*.json
-$py -m slap_bench.leaderboard render
+bash scripts/certify_results.sh "$out" obstacle_tower
