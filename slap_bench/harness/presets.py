@@ -161,8 +161,7 @@ def _cluttered_drawer() -> dict[str, Preset]:
             "Fits 2 CPU cores in under 2 h: 10 training tasks (300 edge simulations per graph), paper pruning "
             "(N=100, T=300, K=5) from the 12 source nodes with the largest possible saving, gripper kept by "
             "shortcut policies (the reference's 'wiggle' shortcut moves open fingers), value-ordered PPO up to "
-            "100k steps per shortcut, 600k in all; at planning 3 samples per shortcut edge plus up to 5 retries "
-            "while all fail, each at most the 100-step training horizon",
+            "100k steps per shortcut, 600k in all",
             SlapConfig(
                 planner=planner,
                 pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
@@ -174,13 +173,8 @@ def _cluttered_drawer() -> dict[str, Preset]:
                 keep_grip=True,
                 max_path_simulations=300,
                 # Pruning every source (the smoke run's single graph has ~100) at N=100, T=300 would cost
-                # millions of steps; the 12 most valuable include the start states the wiggles leave from.
+                # millions of steps; the 12 most valuable include the start states the wiggle leaves from.
                 prune_max_sources=12,
-                # The most valuable wiggle (pushing two blockers aside at once) succeeds from only ~20 % of
-                # its training start states: with 3 samples all fail about half the time, with 3 + 5 retries
-                # about a sixth. Shortcut edges are capped at the 100-step training horizon (as the Tower).
-                shortcut_retries=5,
-                shortcut_max_steps=100,
             ),
             num_train_tasks=10,
         ),
