@@ -9,7 +9,7 @@ import pytest
 from slap_bench.abstractions.operators import PlanningDomain
 from slap_bench.abstractions.structs import GroundAtom, Object
 from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
-from slap_bench.planning.search import EdgeOutcome, explore_paths, shortest_plan
+from slap_bench.planning.search import EdgeOutcome, explore_paths, shortest_plan, shortest_plan_or_options
 
 # ---- build_graph on a hand-made domain ----------------------------------------------------------------
 FLIP = """(define (domain flip)
@@ -266,6 +266,23 @@ def test_shortest_plan_bounds_simulations_by_the_best_goal_path():
     unbounded = shortest_plan(g, 0, (), lambda e, s, p, b: fixed_costs({"a": 4, "b": 1, "c": 3, "d": 3, "e": 1,
                                                                          "f": 0})(e, s, p, None))
     assert unbounded is not None and (unbounded.cost, unbounded.nodes) == (plan.cost, plan.nodes)
+
+
+def test_a_shortcut_that_cuts_off_every_plan_falls_back_to_the_options():
+    # The shortcut s reaches node 1 first (cost 0) in a state from which b fails; with one expansion per
+    # node the option path a, b is never tried, so the search alone finds nothing.
+    g = make_graph(3, [(0, 1, "a"), (1, 2, "b")], {2})
+    g.add_edge(Edge(0, 1, "s", lambda: None, is_shortcut=True))
+
+    def simulate(edge, state, path, budget=None):
+        if edge.label == "b" and state == "pushed":
+            return None
+        return EdgeOutcome({"a": 5, "b": 5, "s": 0}[edge.label], "pushed" if edge.label == "s" else "ok")
+
+    assert shortest_plan(g, 0, "ok", simulate, max_expansions_per_node=1) is None
+    plan = shortest_plan_or_options(g, 0, "ok", simulate, max_expansions_per_node=1)
+    assert plan is not None and [e.label for e in plan.edges] == ["a", "b"] and plan.cost == 10
+    assert [e.label for e in g.without_shortcuts().edges] == ["a", "b"] and len(g.edges) == 3  # g unchanged
 
 
 def test_shortest_plan_no_goal_reachable_and_trivial_start():

@@ -57,6 +57,15 @@ class PlanningGraph:
         """Outgoing edges to higher node ids: the graph searched is an id-ordered DAG."""
         return [e for e in self.out_edges[node] if e.target > node]
 
+    def without_shortcuts(self) -> PlanningGraph:
+        """The same nodes and goals with the given options only (the Pure Planning graph)."""
+        graph = PlanningGraph(self.nodes, self.node_ids, goal_nodes=set(self.goal_nodes))
+        graph.out_edges = {node: [] for node in self.out_edges}
+        for edge in self.edges:
+            if not edge.is_shortcut:
+                graph.add_edge(edge)
+        return graph
+
     def has_option_edge(self, source: int, target: int) -> bool:
         return any(e.target == target and not e.is_shortcut for e in self.out_edges[source])
 

@@ -12,7 +12,7 @@ from slap_bench.abstractions.operators import GroundOperator
 from slap_bench.abstractions.skills import Controller, SkillController
 from slap_bench.abstractions.system import SlapEnv, System
 from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
-from slap_bench.planning.search import EdgeOutcome, Plan, shortest_plan
+from slap_bench.planning.search import EdgeOutcome, Plan, shortest_plan_or_options
 from slap_bench.planning.simulation import EdgeSimulator, run_controller
 
 ShortcutProvider = Callable[[PlanningGraph], list[Edge]]
@@ -108,7 +108,7 @@ class AbstractPlanner:
                                          min(limits) if limits else None)
             return EdgeOutcome(rollout.steps, rollout.end_state) if rollout.reached else None
 
-        plan = shortest_plan(graph, 0, state, simulate, self.config.max_expansions_per_node)
+        plan = shortest_plan_or_options(graph, 0, state, simulate, self.config.max_expansions_per_node)
         return graph, plan
 
     def solve(self, env: SlapEnv, task_seed: int, on_step: StepHook | None = None) -> Episode:

@@ -111,6 +111,24 @@ def shortest_plan(
     return best
 
 
+def shortest_plan_or_options(
+    graph: PlanningGraph,
+    start: int,
+    start_state: S,
+    simulate: BudgetedSimulate,
+    max_expansions_per_node: int | None = None,
+) -> Plan[S] | None:
+    """``shortest_plan``, and if it finds nothing on a graph with shortcuts, the same search over the given
+    options alone. With a cap on expansions per node, the first path to reach a node is the one expanded
+    there; a shortcut can get there first in a low-level state from which the options fail (a blocker
+    pushed where no grasp fits) and so cut off every goal path that the options alone would have found.
+    The fallback keeps SLAP's success at least Pure Planning's."""
+    plan = shortest_plan(graph, start, start_state, simulate, max_expansions_per_node)
+    if plan is None and any(e.is_shortcut for e in graph.edges):
+        plan = shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node)
+    return plan
+
+
 @dataclass
 class Exploration(Generic[S]):
     """Every path of the graph simulated from the initial state (training-time data collection)."""
