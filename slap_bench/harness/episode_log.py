@@ -62,9 +62,11 @@ class EpisodeLog:
 
     def _drop_partial_tail(self) -> None:
         """Cut a last line that a kill left without its newline, so that the next record starts clean."""
-        if not self.path.is_file():
+        if not self.path.is_file() or self.path.stat().st_size == 0:
             return
-        data = self.path.read_bytes()
-        if data and not data.endswith(b"\n"):
-            with open(self.path, "r+b") as f:
-                f.truncate(data.rfind(b"\n") + 1)
+        with open(self.path, "r+b") as f:
+            f.seek(-1, os.SEEK_END)
+            if f.read(1) == b"\n":  # the usual case: only the last byte is read
+                return
+            f.seek(0)
+            f.truncate(f.read().rfind(b"\n") + 1)
