@@ -236,6 +236,8 @@ def test_noisy_blocking_threshold(drawer: ClutteredDrawerSystem, drawer_env: Clu
     assert 5 <= sum(outcomes) <= 35
     # the initial 1.75 cm gap is below 0.5 w: blocked for every draw
     assert a("BlockingFront", B, T) in atoms_of(noisy, s)
+    # planners replan at every step on noisy abstractions only
+    assert noisy.replan_every_step and tight.replan_every_step and not drawer.replan_every_step
 
 
 def test_ready_pick_holding_and_on_table(drawer: ClutteredDrawerSystem, drawer_env: ClutteredDrawerEnv) -> None:

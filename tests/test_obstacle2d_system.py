@@ -234,6 +234,21 @@ def goal_holds(system, env) -> bool:
     return system.goal() <= system.abstract(system.perceive(env))[0]
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_replanning_every_step_on_an_exact_abstraction_executes_the_same_plan(seed):
+    # The per-step replanner (for noisy abstractions) follows the plan while the perceived states stay on it.
+    episodes = []
+    for replan in (False, True):
+        system = Obstacle2DSystem()
+        system.replan_every_step = replan
+        episodes.append(AbstractPlanner(system, PlannerConfig(t_eval=50)).solve(system.make_env(1), seed))
+    plain, replanned = episodes
+    assert replanned.success and replanned.replans == 0 and replanned.failure is None
+    assert [(s.label, s.steps, s.reached) for s in replanned.segments] == [
+        (s.label, s.steps, s.reached) for s in plain.segments]
+    assert np.array_equal(np.stack(replanned.actions), np.stack(plain.actions))
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_pure_planning_solves_single_obstacle(o2d_system, seed):
     env = o2d_system.make_env(1)

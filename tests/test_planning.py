@@ -9,7 +9,13 @@ import pytest
 from slap_bench.abstractions.operators import PlanningDomain
 from slap_bench.abstractions.structs import GroundAtom, Object
 from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
-from slap_bench.planning.search import EdgeOutcome, explore_paths, shortest_plan, shortest_plan_or_options
+from slap_bench.planning.search import (
+    EdgeOutcome,
+    cost_to_go,
+    explore_paths,
+    shortest_plan,
+    shortest_plan_or_options,
+)
 
 # ---- build_graph on a hand-made domain ----------------------------------------------------------------
 FLIP = """(define (domain flip)
@@ -294,6 +300,23 @@ def test_shortest_plan_no_goal_reachable_and_trivial_start():
     at_goal = shortest_plan(make_graph(2, [(0, 1, "a")], {0}), 0, "s", recording(fixed_costs({"a": 1}), calls))
     assert at_goal is not None and at_goal.cost == 0 and at_goal.nodes == [0] and at_goal.edges == []
     assert calls == []
+
+
+def test_search_records_edge_costs_and_cost_to_go_uses_the_cheapest_known_ways():
+    # 0 -a-> 1 -b-> 3 (goal), 0 -c-> 2 -d-> 3, 1 -e-> 2; "d" fails from every path, "e" is never simulated
+    # once the plan is known (its budget is exhausted), so node 2 has no known way on.
+    g = make_graph(4, [(0, 1, "a"), (1, 3, "b"), (0, 2, "c"), (2, 3, "d"), (1, 2, "e")], {3})
+    costs = {"a": 2, "b": 3, "c": 1, "d": None, "e": 9}
+    plan = shortest_plan(g, 0, (), fixed_costs(costs))
+    assert plan is not None and [e.label for e in plan.edges] == ["a", "b"]
+    by_label = {e.label: e for e in g.edges}
+    assert plan.edge_costs == {id(by_label[k]): costs[k] for k in ("a", "b", "c")}
+    togo, first = cost_to_go(g, plan.edge_costs)
+    assert togo == {3: 0, 1: 3, 0: 5}
+    assert {n: e.label for n, e in first.items()} == {1: "b", 0: "a"}
+    # a node off the plan with a known edge gets the cheapest way on, mixing costs seen on other paths
+    togo, first = cost_to_go(g, {**plan.edge_costs, id(by_label["d"]): 1})
+    assert togo[2] == 1 and togo[0] == 2 and first[0].label == "c"
 
 
 # ---- explore_paths ------------------------------------------------------------------------------------

@@ -50,6 +50,9 @@ class System(ABC):
     robot_type: str
     max_episode_steps: int
     env_kwargs: dict[str, Any]
+    # Noisy abstractions (a perceiver whose atoms may be wrong at any step): planners then monitor the
+    # abstract state at every step and replan from it (the paper's protocol for its noisy variants).
+    replan_every_step: bool = False
 
     # ---- to implement per environment -------------------------------------------------------------
     @abstractmethod

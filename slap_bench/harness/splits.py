@@ -79,6 +79,8 @@ SPLITS["cluttered_drawer"] = {
                           (("num_clutter", 2),)),
     # Suboptimal abstractions (paper appendix, its four ranges): the Blocking gap threshold drawn from
     # [c1 w, c2 w] at every perception (a hash of the state: one draw per step, reproducible); nominal is w.
+    # On these splits every planner (SLAP and Pure Planning) replans at every step, as in the paper
+    # (System.replan_every_step; AbstractPlanner._execute_replanning).
     "test_noisy_0.5_1": Split("cluttered_drawer", "test_noisy_0.5_1", 1, tuple(range(80_000, 80_010)),
                               (("noise_low", 0.5), ("noise_high", 1.0))),
     "test_noisy_0.75_1": Split("cluttered_drawer", "test_noisy_0.75_1", 1, tuple(range(81_000, 81_010)),

@@ -12,7 +12,7 @@ from slap_bench.abstractions.operators import GroundOperator
 from slap_bench.abstractions.skills import Controller, SkillController
 from slap_bench.abstractions.system import SlapEnv, System
 from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
-from slap_bench.planning.search import EdgeOutcome, Plan, shortest_plan_or_options
+from slap_bench.planning.search import EdgeOutcome, Plan, cost_to_go, shortest_plan_or_options
 from slap_bench.planning.simulation import EdgeSimulator, run_controller
 
 ShortcutProvider = Callable[[PlanningGraph], list[Edge]]
@@ -132,7 +132,8 @@ class AbstractPlanner:
             if plan is None:
                 episode.failure = "no plan found"
                 break
-            if self._execute(env, graph, plan, episode, on_step):
+            execute = self._execute_replanning if system.replan_every_step else self._execute
+            if execute(env, graph, plan, episode, on_step):
                 break
             if episode.executed_steps >= limit:
                 episode.failure = "episode step limit reached"
@@ -168,4 +169,65 @@ class AbstractPlanner:
             if not rollout.reached:
                 episode.failure = f"left the planned path during {edge.label}"
                 return False
+        return True
+
+    def _execute_replanning(
+        self, env: SlapEnv, graph: PlanningGraph, plan: Plan, episode: Episode, on_step: StepHook | None
+    ) -> bool:
+        """Execute ``plan`` and replan at every step (for noisy abstractions, ``System.replan_every_step``).
+
+        After each step the perceived abstract state is looked up in the graph. A graph node other than
+        the current edge's source ends that edge and starts the cheapest way on from the node: the plan's
+        next edge if the node is on the plan, else the first edge of the cheapest path known to the cached
+        graph (``search.cost_to_go`` over the edge costs that the search simulated: replanning without new
+        simulation, so a step costs a lookup). States that are not nodes (an option's intermediate states)
+        and nodes with no known way on continue the current edge. False when an edge runs out of steps
+        without reaching a usable node (the caller replans in full from the real state)."""
+        system = self.system
+        togo, cheapest = cost_to_go(graph, plan.edge_costs)
+        on_plan = {node: i for i, node in enumerate(plan.nodes[:-1])}
+
+        def way_on(node: int) -> tuple[Edge, int] | None:
+            if node in on_plan:
+                i = on_plan[node]
+                return plan.edges[i], plan.outcomes[i].cost
+            edge = cheapest.get(node)
+            return None if edge is None else (edge, plan.edge_costs[id(edge)])
+
+        node = plan.nodes[0]
+        while node not in graph.goal_nodes:
+            step = way_on(node)
+            budget = min(self.config.t_eval, system.max_episode_steps - episode.executed_steps)
+            if step is None or budget <= 0:
+                episode.failure = "no known way on from the perceived state" if step is None else None
+                return False
+            edge, planned = step
+            if edge.max_steps is not None:
+                budget = min(budget, edge.max_steps)
+            if self.config.restore_before_edges:
+                system.set_state(env, system.get_state(env))
+                episode.restore_steps.append(episode.executed_steps)
+            controller = edge.make_controller()
+            state = system.perceive(env)
+            controller.reset(state)
+            arrived, steps = None, 0
+            while steps < budget and arrived is None:
+                action = np.asarray(controller.act(state), dtype=np.float32)
+                env.step(action[None])
+                episode.actions.append(action)
+                steps += 1
+                state = system.perceive(env)
+                if on_step is not None:
+                    on_step(env, controller.label)
+                here = graph.node_ids.get(system.atom_table.to_set(system.atom_masks(state)[0]))
+                if here is not None and here != edge.source and here in togo:
+                    arrived = here
+            episode.executed_steps += steps
+            episode.segments.append(
+                Segment(edge.label, edge.is_shortcut, edge.shortcut_id, steps, planned, arrived == edge.target)
+            )
+            if arrived is None:
+                episode.failure = f"no usable abstract state reached during {edge.label}"
+                return False
+            node = arrived
         return True

@@ -42,6 +42,8 @@ class Plan(Generic[S]):
     nodes: list[int]
     expansions: int = 0
     simulations: int = 0
+    # id(edge) -> the cheapest successful simulation of that edge during the search (see cost_to_go)
+    edge_costs: dict[int, int] = field(default_factory=dict)
 
 
 def shortest_plan(
@@ -74,6 +76,7 @@ def shortest_plan(
     expansions_at: dict[int, int] = {}
     best: Plan[S] | None = None
     expansions = simulations = 0
+    edge_costs: dict[int, int] = {}
     if start in graph.goal_nodes:
         return Plan(0, [], [], [start])
     while queue:
@@ -97,6 +100,7 @@ def shortest_plan(
             if outcome is None:
                 continue
             reached.add((edge.target, edge.shortcut_id))
+            edge_costs[id(edge)] = min(outcome.cost, edge_costs.get(id(edge), outcome.cost))
             total = cost + outcome.cost
             if best is not None and total >= best.cost:
                 continue
@@ -107,7 +111,7 @@ def shortest_plan(
                 queue, (total, next(tie), edge.target, here, [*edges, edge], [*outcomes, outcome], outcome.end_state)
             )
     if best is not None:
-        best.expansions, best.simulations = expansions, simulations
+        best.expansions, best.simulations, best.edge_costs = expansions, simulations, edge_costs
     return best
 
 
@@ -127,6 +131,27 @@ def shortest_plan_or_options(
     if plan is None and any(e.is_shortcut for e in graph.edges):
         plan = shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node)
     return plan
+
+
+def cost_to_go(graph: PlanningGraph, edge_costs: dict[int, int]) -> tuple[dict[int, int], dict[int, Edge]]:
+    """Cheapest known cost from every node to a goal, and the edge that starts it, over the forward DAG.
+
+    ``edge_costs`` maps ``id(edge)`` to the cheapest cost that any simulation of the edge reached its target
+    in (edges never simulated successfully are absent). Costs are path-dependent, so this mixes costs seen
+    from different paths: it is the cached model an online replanner consults at every step, not a plan.
+    Nodes with no known path to a goal are absent from both maps."""
+    togo: dict[int, int] = {node: 0 for node in graph.goal_nodes}
+    first: dict[int, Edge] = {}
+    for node in sorted(graph.out_edges, reverse=True):  # forward edges go to higher ids
+        if node in togo:
+            continue
+        for edge in graph.forward_edges(node):
+            cost = edge_costs.get(id(edge))
+            if cost is None or edge.target not in togo:
+                continue
+            if node not in togo or cost + togo[edge.target] < togo[node]:
+                togo[node], first[node] = cost + togo[edge.target], edge
+    return togo, first
 
 
 @dataclass

@@ -437,6 +437,7 @@ class ClutteredDrawerSystem(PandaTaskSystem):
         if noise_seed != 0:
             self.env_kwargs["noise_seed"] = int(noise_seed)
         self.blocking_noise = blocking_noise
+        self.replan_every_step = blocking_noise is not None
         self.noise_seed = int(noise_seed)
         self._objects = (ROBOT, TABLE, DRAWER, *(Object(n, "obj") for n in self.block_names))
 
