@@ -142,7 +142,8 @@ def train(
             )
         started = time.perf_counter()
         data = collect_candidates(
-            system, train_seeds, config.planner.t_eval, config.planner.max_nodes, config.max_path_simulations
+            system, train_seeds, config.planner.t_eval, config.planner.max_nodes, config.max_path_simulations,
+            workers, system_factory,
         )
         wall["collect"] = time.perf_counter() - started
         steps["collect"] = data.env_steps

@@ -24,6 +24,7 @@ from slap_bench.shortcuts.mdp import (
 )
 from slap_bench.shortcuts.pruning import PruningConfig, prune, rollout_hits, total_rollouts
 from slap_bench.tasks.obstacle2d.env import GRIP_IDX, HELD_IDX, MAX_DELTA
+from slap_bench.tasks.obstacle2d.system import Obstacle2DSystem
 
 ROBOT = Object("robot", "robot")
 TARGET_BLOCK = Object("target_block", "block")
@@ -72,6 +73,15 @@ def test_candidates_ids_are_stable_and_unique(o2d_system, collected):
     for a, b in zip(again.candidates, collected.candidates, strict=True):
         assert np.array_equal(a.start_states, b.start_states) and a.option_cost == b.option_cost
     assert again.env_steps == collected.env_steps > 0
+
+
+def test_candidates_collected_in_parallel_processes_are_the_serial_ones(o2d_system, collected):
+    parallel = collect_candidates(o2d_system, [0, 1], t_eval=50, workers=2, system_factory=Obstacle2DSystem)
+    assert [c.id for c in parallel.candidates] == [c.id for c in collected.candidates]
+    for a, b in zip(parallel.candidates, collected.candidates, strict=True):
+        assert np.array_equal(a.start_states, b.start_states)
+        assert (a.option_cost, a.max_saving, a.task_seeds) == (b.option_cost, b.max_saving, b.task_seeds)
+    assert parallel.env_steps == collected.env_steps and parallel.pure_plan_costs == collected.pure_plan_costs
 
 
 def test_candidates_are_non_adjacent_forward_node_pairs(collected):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -11,7 +12,7 @@ from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object, f
 from slap_bench.abstractions.system import System
 from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
 from slap_bench.planning.planner import option_controller_factory
-from slap_bench.planning.search import EdgeOutcome, explore_paths
+from slap_bench.planning.search import EdgeOutcome, Exploration, explore_paths
 from slap_bench.planning.simulation import EdgeSimulator
 
 
@@ -65,30 +66,36 @@ class CollectedData:
 
 
 def collect_candidates(
-    system: System, task_seeds: list[int], t_eval: int, max_nodes: int = 1300, max_simulations: int | None = None
+    system: System,
+    task_seeds: list[int],
+    t_eval: int,
+    max_nodes: int = 1300,
+    max_simulations: int | None = None,
+    workers: int = 1,
+    system_factory: Callable[[], System] | None = None,
 ) -> CollectedData:
     """Build the abstract planning graph of every training task, simulate all of its paths (at most
     ``max_simulations`` edge simulations per task, breadth-first, when given), and pool the forward
-    non-adjacent node pairs by their abstract (source, target) states."""
-    simulator = EdgeSimulator(system, t_eval)
-    env = system.make_env(1)
+    non-adjacent node pairs by their abstract (source, target) states.
+
+    With ``workers > 1`` and a picklable ``system_factory`` the tasks are explored in that many processes;
+    simulations restore their start states, so the data are the same as in one process."""
+    if workers > 1 and system_factory is not None and len(task_seeds) > 1:
+        import multiprocessing as mp
+
+        chunks = [task_seeds[i::workers] for i in range(min(workers, len(task_seeds)))]
+        with mp.get_context("spawn").Pool(len(chunks)) as pool:
+            parts = pool.map(_explore_job, [(system_factory, c, t_eval, max_nodes, max_simulations) for c in chunks])
+        explored = {seed: result for part, _ in parts for seed, result in part.items()}
+        env_steps = sum(steps for _, steps in parts)
+    else:
+        explored, env_steps = _explore_tasks(system, task_seeds, t_eval, max_nodes, max_simulations)
     pooled: dict[str, ShortcutCandidate] = {}
     graphs: dict[int, PlanningGraph] = {}
     pure_costs: dict[int, int] = {}
     for seed in task_seeds:
-        system.reset(env, seed)
-        state0 = system.get_state(env)[0]
-        atoms0 = system.abstract(system.perceive(env))[0]
-        graph = build_graph(atoms0, system.goal(), system.ground_operators, option_controller_factory(system), max_nodes)
-        graphs[seed] = graph
-
-        def simulate(edge: Edge, start: np.ndarray, path: tuple[int, ...], graph: PlanningGraph = graph):
-            rollout = simulator.run(edge.make_controller(), start, graph.nodes[edge.target])
-            return EdgeOutcome(rollout.steps, rollout.end_state) if rollout.reached else None
-
-        exploration = explore_paths(
-            graph, 0, state0, simulate, state_key=lambda x: x.tobytes(), max_simulations=max_simulations
-        )
+        atoms0, exploration = explored[seed]
+        graph = graphs[seed] = _task_graph(system, atoms0, max_nodes)
         best_from = _option_costs(graph, exploration.edge_costs)
         goal_costs = [best_from.get((0, g)) for g in graph.goal_nodes]
         finite = [c for c in goal_costs if c is not None]
@@ -118,7 +125,39 @@ def collect_candidates(
                 if to_source is not None and to_goal:
                     cand.max_saving = max(cand.max_saving, pure_costs[seed] - to_source - min(to_goal))
     candidates = sorted(pooled.values(), key=lambda c: c.id)
-    return CollectedData(candidates, graphs, simulator.env_steps, pure_costs)
+    return CollectedData(candidates, graphs, env_steps, pure_costs)
+
+
+def _task_graph(system: System, atoms0: AbstractState, max_nodes: int) -> PlanningGraph:
+    return build_graph(atoms0, system.goal(), system.ground_operators, option_controller_factory(system), max_nodes)
+
+
+def _explore_tasks(
+    system: System, task_seeds: list[int], t_eval: int, max_nodes: int, max_simulations: int | None
+) -> tuple[dict[int, tuple[AbstractState, Exploration]], int]:
+    """Per task seed: its initial abstract state and the exploration of its graph; and the env steps."""
+    simulator = EdgeSimulator(system, t_eval)
+    env = system.make_env(1)
+    explored = {}
+    for seed in task_seeds:
+        system.reset(env, seed)
+        state0 = system.get_state(env)[0]
+        atoms0 = system.abstract(system.perceive(env))[0]
+        graph = _task_graph(system, atoms0, max_nodes)
+
+        def simulate(edge: Edge, start: np.ndarray, path: tuple[int, ...], graph: PlanningGraph = graph):
+            rollout = simulator.run(edge.make_controller(), start, graph.nodes[edge.target])
+            return EdgeOutcome(rollout.steps, rollout.end_state) if rollout.reached else None
+
+        explored[seed] = atoms0, explore_paths(
+            graph, 0, state0, simulate, state_key=lambda x: x.tobytes(), max_simulations=max_simulations
+        )
+    return explored, simulator.env_steps
+
+
+def _explore_job(job: tuple) -> tuple[dict[int, tuple[AbstractState, Exploration]], int]:
+    system_factory, seeds, t_eval, max_nodes, max_simulations = job
+    return _explore_tasks(system_factory(), seeds, t_eval, max_nodes, max_simulations)
 
 
 def _option_costs(graph: PlanningGraph, edge_costs: dict[tuple[tuple[int, ...], int, int], int]) -> dict:
