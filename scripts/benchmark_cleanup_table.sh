@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Reproduces the committed Cleanup Table leaderboard entries: SLAP (one training seed, default preset: 46 min
+# of training on 2 CPU cores) and Pure Planning on the test split, and a video of the SLAP episode on test
+# task 10003 whose last shortcut sweeps the remaining toys into the bin with the held wiper.
+# About 2.5 h on 2 CPU cores. Usage: bash scripts/benchmark_cleanup_table.sh [OUT]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bash "$root/scripts/setup.sh"
+cd "$root"
+out="${1:-runs/bench}"
+py=.venv/bin/python
+env=cleanup_table
+$py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 --out "$out"
+library="$out/$env/slap/default/seed0/shortcuts"
+mkdir -p "$out/video/$env/slap/default/seed0" && cp -r "$library" "$out/video/$env/slap/default/seed0/"
+$py -m slap_bench.run --method slap --env $env --preset default --task-seeds 10003 --video 1 --workers 1 \
+  --out "$out/video"
+mkdir -p leaderboards/$env/videos
+cp "$out/video/$env/slap/default/seed0/videos/slap_task10003.mp4" \
+  leaderboards/$env/videos/slap_seed0_task10003_wiper_sweep.mp4
+bash scripts/certify_results.sh "$out" $env
