@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Reproduces the committed Cluttered Drawer leaderboard entries: SLAP (one training seed, default preset:
 # under 2 h on 2 CPU cores) and Pure Planning on the test split and on the clutter split (two extra blocks
-# in the drawer; SLAP's shortcuts reused without retraining, through object substitution), and a video of a
+# in the drawer; SLAP's shortcuts reused without retraining, through object substitution), on two noisy-
+# abstraction splits with per-step replanning, and a video of a
 # SLAP episode whose plan uses a learned wiggle shortcut (a blocker pushed aside without a grasp).
 # A few hours on 2 CPU cores. Usage: bash scripts/benchmark_cluttered_drawer.sh [OUT]
 set -euo pipefail
@@ -14,6 +15,12 @@ env=cluttered_drawer
 $py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 --out "$out"
 $py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 \
   --split test_clutter --out "$out"
+# Noisy abstractions (Blocking threshold drawn from [c1 w, c2 w] at every step): both planners replan at
+# every step; SLAP reuses the library trained on the exact abstraction.
+for split in test_noisy_0.5_1 test_noisy_1_2; do
+  $py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 \
+    --split "$split" --out "$out"
+done
 library="$out/$env/slap/default/seed0/shortcuts"
 # Video of test task 10000 from a copy of the trained library: Reach D, then one learned wiggle pushes the
 # front and back blockers aside at once (10 steps), then GraspFrontBack T and PlaceTarget (96 steps in all).

@@ -17,7 +17,9 @@ for method in "${methods[@]}"; do
   declare -A latest=()
   for file in "$dir"/results*.json; do
     name="$(basename "$file" .json)"             # results, results_<split>, results.N or results_<split>.N
-    base="${name%.*}"; [ "$base" = "$name" ] && rank=0 || rank="${name##*.}"
+    suffix="${name##*.}"                          # a rerun's rank is a number (split names may hold dots)
+    if [ "$suffix" != "$name" ] && [[ "$suffix" =~ ^[0-9]+$ ]]; then base="${name%.*}"; rank="$suffix"
+    else base="$name"; rank=0; fi
     split="${base#results_}"; [ "$base" = results ] && split=test
     prev="${latest[$split]:-}"
     if [ -z "$prev" ] || [ "$rank" -gt "${prev%%:*}" ]; then latest[$split]="$rank:$file"; fi
