@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reproduces the committed Cleanup Table leaderboard entries: SLAP (one training seed, default preset: 46 min
-# of training on 2 CPU cores) and Pure Planning on the test split, and a video of the SLAP episode on test
+# of training on 2 CPU cores) and Pure Planning on the test split and with fewer toys, and a video of the SLAP episode on test
 # task 10003 whose last shortcut sweeps the remaining toys into the bin with the held wiper.
 # About 2.5 h on 2 CPU cores. Usage: bash scripts/benchmark_cleanup_table.sh [OUT]
 set -euo pipefail
@@ -11,6 +11,9 @@ out="${1:-runs/bench}"
 py=.venv/bin/python
 env=cleanup_table
 $py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 --out "$out"
+# Two toys instead of three (duck and dinosaur), the trained library reused without retraining.
+$py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 \
+  --split test_fewer_toys --out "$out"
 library="$out/$env/slap/default/seed0/shortcuts"
 mkdir -p "$out/video/$env/slap/default/seed0" && cp -r "$library" "$out/video/$env/slap/default/seed0/"
 $py -m slap_bench.run --method slap --env $env --preset default --task-seeds 10003 --video 1 --workers 1 \
