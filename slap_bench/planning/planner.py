@@ -150,14 +150,9 @@ class AbstractPlanner:
     ) -> bool:
         """Execute ``plan`` online; False when the env left the planned path (the caller replans)."""
         for edge, outcome in zip(plan.edges, plan.outcomes, strict=True):
-            budget = min(self.config.t_eval, self.system.max_episode_steps - episode.executed_steps)
-            if edge.max_steps is not None:
-                budget = min(budget, edge.max_steps)
+            budget = self._begin_edge(env, edge, episode)
             if budget <= 0:
                 return False
-            if self.config.restore_before_edges:
-                self.system.set_state(env, self.system.get_state(env))
-                episode.restore_steps.append(episode.executed_steps)
             rollout = run_controller(
                 self.system, env, edge.make_controller(), graph.nodes[edge.target], budget, on_step=on_step
             )
@@ -197,37 +192,39 @@ class AbstractPlanner:
         node = plan.nodes[0]
         while node not in graph.goal_nodes:
             step = way_on(node)
-            budget = min(self.config.t_eval, system.max_episode_steps - episode.executed_steps)
-            if step is None or budget <= 0:
-                episode.failure = "no known way on from the perceived state" if step is None else None
+            if step is None:
+                episode.failure = "no known way on from the perceived state"
                 return False
             edge, planned = step
-            if edge.max_steps is not None:
-                budget = min(budget, edge.max_steps)
-            if self.config.restore_before_edges:
-                system.set_state(env, system.get_state(env))
-                episode.restore_steps.append(episode.executed_steps)
-            controller = edge.make_controller()
-            state = system.perceive(env)
-            controller.reset(state)
-            arrived, steps = None, 0
-            while steps < budget and arrived is None:
-                action = np.asarray(controller.act(state), dtype=np.float32)
-                env.step(action[None])
-                episode.actions.append(action)
-                steps += 1
-                state = system.perceive(env)
-                if on_step is not None:
-                    on_step(env, controller.label)
-                here = graph.node_ids.get(system.atom_table.to_set(system.atom_masks(state)[0]))
-                if here is not None and here != edge.source and here in togo:
-                    arrived = here
-            episode.executed_steps += steps
+            budget = self._begin_edge(env, edge, episode)
+            if budget <= 0:
+                return False
+
+            def usable(atoms: frozenset, source: int = edge.source) -> bool:
+                here = graph.node_ids.get(atoms)
+                return here is not None and here != source and here in togo
+
+            rollout = run_controller(system, env, edge.make_controller(), graph.nodes[edge.target], budget,
+                                     on_step=on_step, arrived=usable)
+            episode.actions.extend(rollout.actions)
+            episode.executed_steps += rollout.steps
+            arrived = graph.node_ids[rollout.end_atoms] if rollout.reached else None
             episode.segments.append(
-                Segment(edge.label, edge.is_shortcut, edge.shortcut_id, steps, planned, arrived == edge.target)
+                Segment(edge.label, edge.is_shortcut, edge.shortcut_id, rollout.steps, planned, arrived == edge.target)
             )
             if arrived is None:
                 episode.failure = f"no usable abstract state reached during {edge.label}"
                 return False
             node = arrived
         return True
+
+    def _begin_edge(self, env: SlapEnv, edge: Edge, episode: Episode) -> int:
+        """Steps the edge may take (its limit, ``t_eval`` and what the episode has left); when positive,
+        the real env is first restored to its own state if ``restore_before_edges``."""
+        budget = min(self.config.t_eval, self.system.max_episode_steps - episode.executed_steps)
+        if edge.max_steps is not None:
+            budget = min(budget, edge.max_steps)
+        if budget > 0 and self.config.restore_before_edges:
+            self.system.set_state(env, self.system.get_state(env))
+            episode.restore_steps.append(episode.executed_steps)
+        return budget

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,13 +64,17 @@ def run_controller(
     max_steps: int,
     counter: EdgeSimulator | None = None,
     on_step: object | None = None,
+    arrived: Callable[[AbstractState], bool] | None = None,
 ) -> Rollout:
-    """Step ``env`` (num_envs == 1) with ``controller`` until the abstract state equals ``target``."""
+    """Step ``env`` (num_envs == 1) with ``controller`` until the abstract state equals ``target``, or,
+    when ``arrived`` is given, until it holds for the perceived abstract state (``reached`` then says so)."""
     table = system.atom_table
     try:
         target_mask = table.to_mask(target)
     except KeyError:
-        return Rollout(False, 0, system.get_state(env)[0])
+        if arrived is None:
+            return Rollout(False, 0, system.get_state(env)[0])
+        target_mask = None
     state = system.perceive(env)
     controller.reset(state)
     actions: list[np.ndarray] = []
@@ -83,7 +88,8 @@ def run_controller(
         state = system.perceive(env)
         if on_step is not None:
             on_step(env, controller.label)  # type: ignore[operator]
-        if np.array_equal(system.atom_masks(state)[0], target_mask):
+        mask = system.atom_masks(state)[0]
+        if arrived(table.to_set(mask)) if arrived is not None else np.array_equal(mask, target_mask):
             reached = True
             break
     end_atoms = table.to_set(system.atom_masks(state)[0])
