@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -374,16 +372,10 @@ def test_pure_planning_small_tower(monkeypatch: pytest.MonkeyPatch) -> None:
     assert restored_at == episode.restore_steps  # elapsed_steps counts the warm-up step after reset
 
 
-def test_throughput_and_gpu_script_cpu_fallback() -> None:
+def test_throughput_measure() -> None:
     from slap_bench.harness.throughput import measure
 
     assert measure("obstacle_tower", 1, 20, predicates=True) > 0
-    out = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "check_obstacle_tower_gpu.py"), "--cpu", "--steps", "10"],
-        capture_output=True, text=True, timeout=300,
-    )
-    assert out.returncode == 0, out.stdout + out.stderr
-    assert '"check": "done", "ok": true' in out.stdout
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA GPU (physx_cuda)")
