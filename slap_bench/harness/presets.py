@@ -161,15 +161,14 @@ def _cluttered_drawer() -> dict[str, Preset]:
             "Fits 2 CPU cores in under 2 h: 10 training tasks (300 edge simulations per graph), paper pruning "
             "(N=100, T=300, K=5) from the 12 source nodes with the largest possible saving, gripper kept by "
             "shortcut policies (the reference's 'wiggle' shortcut moves open fingers), value-ordered PPO up to "
-            "200k steps per shortcut, 800k in all",
+            "100k steps per shortcut, 600k in all",
             SlapConfig(
                 planner=planner,
                 pruning=PruningConfig(n_rollout=100, t_rollout=300, k_rollout=5),
-                # 100k per shortcut left the double wiggle (two blockers at once) at 20 % success
-                ppo=PPOConfig(total_timesteps=200_000, n_envs=4, n_steps=100, batch_size=100),
+                ppo=PPOConfig(total_timesteps=100_000, n_envs=4, n_steps=100, batch_size=100),
                 shortcut_horizon=100,
                 max_shortcuts=150,
-                rl_step_budget=800_000,
+                rl_step_budget=600_000,
                 train_useless=False,
                 keep_grip=True,
                 max_path_simulations=300,
