@@ -7,7 +7,7 @@ from abc import abstractmethod
 from pathlib import Path
 from typing import Any
 
-from slap_bench.baselines.common import ModelStore, fingerprint, plain
+from slap_bench.baselines.common import ModelStore, TrainingCheckpoint, fingerprint, plain
 from slap_bench.harness.method import Method, RunContext
 from slap_bench.harness.presets import Preset
 from slap_bench.planning.planner import Episode
@@ -56,7 +56,13 @@ class BaselineMethod(Method):
         report.setdefault("wall_clock_s", {})["train"] = round(time.perf_counter() - started, 2)
         report["resumed"] = False
         store.save(tensors, report, meta)
+        self.checkpoint(ctx).clear()
         return report
+
+    def checkpoint(self, ctx: RunContext) -> TrainingCheckpoint:
+        """Where :meth:`fit` keeps the progress of an unfinished run (methods that support resuming use it)."""
+        store = self.store(ctx)
+        return TrainingCheckpoint(store.root / "in_progress.pt", store.fingerprint)
 
     def evaluate(
         self, ctx: RunContext, task_seeds: list[int], video_dir: Path | None = None, num_videos: int = 0

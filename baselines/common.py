@@ -329,6 +329,40 @@ class ModelStore:
             raise CorruptFileError(f"cannot load checkpoint {path}: {exc}") from None
 
 
+@dataclass
+class TrainingCheckpoint:
+    """The progress of an unfinished training run (``model/in_progress.pt``), so that a stopped run resumes
+    where it was instead of starting again: tensors, numbers and strings only, written atomically and read
+    with ``weights_only=True``, tagged with the model store's settings fingerprint. A checkpoint made with
+    other settings is refused, like a finished model (:class:`ModelStore`); it is removed once the model is
+    saved. A resumed run is not bit-identical to an uninterrupted one (the envs restart their episodes)."""
+
+    path: Path
+    fingerprint: str
+
+    def load(self) -> dict[str, Any] | None:
+        if not self.path.exists():
+            return None
+        try:
+            state = torch.load(self.path, map_location="cpu", weights_only=True)
+        except Exception as exc:
+            raise CorruptFileError(f"cannot load {self.path}: {exc}; delete it to train from scratch") from None
+        if not isinstance(state, dict) or state.get("fingerprint") != self.fingerprint:
+            raise FileExistsError(
+                f"{self.path} is an unfinished run made with other settings (preset, seed or training tasks); "
+                f"use another --out or delete {self.path}"
+            )
+        return state
+
+    def save(self, state: dict[str, Any]) -> None:
+        buffer = io.BytesIO()
+        torch.save({**state, "fingerprint": self.fingerprint}, buffer)
+        atomic_write_bytes(self.path, buffer.getvalue())
+
+    def clear(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+
 # ---- learning curves --------------------------------------------------------------------------------
 CURVE_FIELDS = ("env_steps", "episodes", "success_rate", "plan_length_mean", "wall_clock_s")
 
@@ -387,6 +421,20 @@ class CurveLogger:
         writer.writeheader()
         writer.writerows(self.rows)
         atomic_write_bytes(self.out_dir / "curves.csv", buffer.getvalue().encode())
+
+    def state(self) -> dict[str, Any]:
+        """What a resumed run needs to continue the curve (plain numbers, for :class:`TrainingCheckpoint`)."""
+        return {"rows": [dict(r) for r in self.rows], "pending": [[int(s), n] for s, n in self._pending],
+                "episodes": self._episodes, "next": self._next,
+                "wall_clock_s": round(time.perf_counter() - self._started, 2)}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Continue the curve of a stopped run (its rows and wall clock carry on)."""
+        self.rows = [dict(r) for r in state["rows"]]
+        self._pending = [(bool(s), int(n)) for s, n in state["pending"]]
+        self._episodes, self._next = int(state["episodes"]), int(state["next"])
+        self._started = time.perf_counter() - float(state["wall_clock_s"])
+        self._write()
 
     def close(self, env_steps: int) -> None:
         self.steps(env_steps, final=True)

@@ -30,6 +30,7 @@ from slap_bench.baselines.common import (
 from slap_bench.baselines.sb3_utils import (
     SB3PPOConfig,
     gaussian_mean,
+    learn,
     make_monitor,
     make_vec_env,
     ppo_model,
@@ -74,10 +75,11 @@ class PPOBaseline(BaselineMethod):
         make = functools.partial(TaskEnv, ctx.system_factory, list(ctx.train_seeds), cfg.train_episode_steps)
         vec = make_vec_env([make] * cfg.ppo.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.ppo.log_every, system.max_episode_steps, f"{self.name} ({ctx.env_name})")
-        monitor = make_monitor(cfg.ppo.total_env_steps, curves)
+        checkpoint = self.checkpoint(ctx)
+        monitor = make_monitor(cfg.ppo.total_env_steps, curves, checkpoint)
         try:
             model = ppo_model(vec, cfg.ppo, ctx.seed)
-            model.learn(total_timesteps=cfg.ppo.total_env_steps, callback=monitor)
+            learn(model, cfg.ppo.total_env_steps, monitor, checkpoint)
         finally:
             vec.close()
         curves.close(monitor.env_steps)

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from slap_bench.baselines.common import CurveLogger
+from slap_bench.baselines.common import CurveLogger, TrainingCheckpoint
 
 
 @dataclass(frozen=True)
@@ -76,10 +76,18 @@ def ppo_model(vec: Any, cfg: SB3PPOConfig, seed: int):
     )
 
 
-def make_monitor(budget: int, curves: CurveLogger):
+CHECKPOINT_EVERY = 50_000  # env steps between training checkpoints (TrainingCheckpoint; tens of kB each)
+
+
+def make_monitor(budget: int, curves: CurveLogger, checkpoint: TrainingCheckpoint | None = None,
+                 every: int | None = None):
     """A callback that sums ``info["env_steps"]`` (real env steps per transition), records every finished
-    episode (``info["is_success"]``, ``info["episode_env_steps"]``) in ``curves``, and stops at ``budget``."""
+    episode (``info["is_success"]``, ``info["episode_env_steps"]``) in ``curves``, and stops at ``budget``.
+    With ``checkpoint`` it saves the run every ``every`` env steps (default ``CHECKPOINT_EVERY``; see
+    :func:`learn`)."""
     from stable_baselines3.common.callbacks import BaseCallback
+
+    every = CHECKPOINT_EVERY if every is None else every
 
     class Monitor(BaseCallback):
         def __init__(self) -> None:
@@ -87,6 +95,8 @@ def make_monitor(budget: int, curves: CurveLogger):
             self.env_steps = 0
             self.episodes = 0
             self.successes = 0
+            self.resumed_from = 0
+            self._next_save = every
 
         def _on_step(self) -> bool:
             for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
@@ -99,7 +109,41 @@ def make_monitor(budget: int, curves: CurveLogger):
             curves.steps(self.env_steps)
             return self.env_steps < budget
 
+        def _on_rollout_start(self) -> None:
+            # between a policy update and the next rollout, where the policy, its optimizer and the counters agree
+            if checkpoint is None or self.env_steps < self._next_save or self.env_steps >= budget:
+                return
+            while self._next_save <= self.env_steps:
+                self._next_save += every
+            model = self.model
+            checkpoint.save({
+                "env_steps": self.env_steps, "episodes": self.episodes, "successes": self.successes,
+                "num_timesteps": int(model.num_timesteps), "n_updates": int(getattr(model, "_n_updates", 0)),
+                "policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict(),
+                "curves": curves.state(),
+            })
+
+        def restore(self, model: Any, state: dict[str, Any]) -> None:
+            model.policy.load_state_dict(state["policy"])
+            model.policy.optimizer.load_state_dict(state["optimizer"])
+            model.num_timesteps, model._n_updates = int(state["num_timesteps"]), int(state["n_updates"])
+            self.env_steps = self.resumed_from = int(state["env_steps"])
+            self.episodes, self.successes = int(state["episodes"]), int(state["successes"])
+            while self._next_save <= self.env_steps:
+                self._next_save += every
+            curves.restore(state["curves"])
+
     return Monitor()
+
+
+def learn(model: Any, budget: int, monitor: Any, checkpoint: TrainingCheckpoint | None = None) -> None:
+    """``model.learn`` until ``monitor`` has counted ``budget`` real env steps. With ``checkpoint``, a run
+    that an earlier process left unfinished continues from its last checkpoint (policy, optimizer, counters
+    and learning curve; the envs start new episodes), and progress is saved as training goes."""
+    state = checkpoint.load() if checkpoint is not None else None
+    if state is not None:
+        monitor.restore(model, state)
+    model.learn(total_timesteps=budget, callback=monitor, reset_num_timesteps=state is None)
 
 
 def train_summary(monitor: Any, curves: CurveLogger) -> dict[str, Any]:
@@ -109,6 +153,7 @@ def train_summary(monitor: Any, curves: CurveLogger) -> dict[str, Any]:
         "train_episodes": int(monitor.episodes),
         "train_success_rate": monitor.successes / monitor.episodes if monitor.episodes else 0.0,
         "train_success_rate_last": last[-1]["success_rate"] if last else None,
+        "resumed_from_env_steps": int(getattr(monitor, "resumed_from", 0)),
     }
 
 

@@ -145,3 +145,54 @@ def test_flat_policy_on_an_env_with_other_objects_fails_with_the_reason(runs: Pa
                      eval_system_factory=spec.system_factory(num_distractors=2))
     episodes = METHODS["ppo"].evaluate(ctx, [20000])
     assert not episodes[0].success and episodes[0].plan_length == 100 and "features" in episodes[0].failure
+
+
+@pytest.mark.parametrize("method_name", ["ppo", "hrl"])
+def test_stopped_training_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                      method_name: str) -> None:
+    from slap_bench.baselines import sb3_utils
+    from slap_bench.baselines.common import TaskEnv
+    from slap_bench.baselines.presets import baseline_presets
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.harness.method import RunContext
+    from slap_bench.harness.methods import METHODS
+
+    monkeypatch.setattr(sb3_utils, "CHECKPOINT_EVERY", 500)
+    preset = baseline_presets(method_name, "obstacle2d")["smoke"]
+    ctx = RunContext("obstacle2d", preset, ENVS["obstacle2d"].system_factory(), [0, 1], 0, tmp_path / "seed0",
+                     progress=False)
+    method = METHODS[method_name]
+    step = TaskEnv.step_env
+
+    def stop_late(self: TaskEnv, action):  # the process is killed two thirds of the way through the budget
+        if self.env_steps >= 2000:
+            raise KeyboardInterrupt
+        return step(self, action)
+
+    monkeypatch.setattr(TaskEnv, "step_env", stop_late)
+    with pytest.raises(KeyboardInterrupt):
+        method.train(ctx)
+    checkpoint = method.checkpoint(ctx)
+    saved = checkpoint.load()
+    assert saved is not None and 500 <= saved["env_steps"] <= 2000
+    assert not method.store(ctx).finished()
+    monkeypatch.setattr(TaskEnv, "step_env", step)
+    report = method.train(ctx)
+    assert report["resumed_from_env_steps"] == saved["env_steps"]
+    assert report["env_steps"]["train"] >= preset.config.ppo.total_env_steps
+    assert not checkpoint.path.exists() and method.store(ctx).finished()
+    rows = (ctx.out_dir / "curves.csv").read_text().splitlines()[1:]
+    steps = [int(r.split(",")[0]) for r in rows]
+    assert steps == sorted(set(steps)) and steps[-1] >= preset.config.ppo.total_env_steps
+    assert int(rows[-1].split(",")[1]) > saved["episodes"]  # the episode count carries on
+
+
+def test_a_checkpoint_of_other_settings_is_refused(tmp_path: Path) -> None:
+    from slap_bench.baselines.common import TrainingCheckpoint
+
+    TrainingCheckpoint(tmp_path / "in_progress.pt", "aaaa").save({"env_steps": 5})
+    with pytest.raises(FileExistsError, match="other settings"):
+        TrainingCheckpoint(tmp_path / "in_progress.pt", "bbbb").load()
+    (tmp_path / "in_progress.pt").write_bytes(b"not a torch file")
+    with pytest.raises(Exception, match="delete it"):
+        TrainingCheckpoint(tmp_path / "in_progress.pt", "aaaa").load()
