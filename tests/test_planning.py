@@ -11,6 +11,7 @@ from slap_bench.abstractions.structs import GroundAtom, Object
 from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
 from slap_bench.planning.search import (
     EdgeOutcome,
+    Plan,
     cost_to_go,
     explore_paths,
     shortest_plan,
@@ -221,6 +222,41 @@ def test_shortest_plan_expansion_limit_counts_per_node():
     results = {k: shortest_plan(g, 0, "", simulate, max_expansions_per_node=k) for k in (1, 2, 3, None)}
     assert {k: p.cost for k, p in results.items()} == {1: 51, 2: 51, 3: 4, None: 4}
     assert [e.label for e in results[3].edges] == ["d", "e", "f"]
+
+
+def test_dead_arrivals_are_not_simulated_and_the_plan_is_unchanged():
+    # Node 3 is reached by a, by b+c and by d+e. With one expansion per node only its cheapest label is
+    # expanded, so an edge into it is simulated only with the steps that could still beat the cheapest
+    # known label there, and not at all when none are left.
+    edges = [(0, 3, "a"), (0, 1, "b"), (1, 3, "c"), (0, 2, "d"), (2, 3, "e"), (3, 4, "f"), (4, 5, "g")]
+    g = make_graph(6, edges, {5})
+
+    def search(cost: dict[str, int], skip: bool, cap: int | None = 1) -> tuple[Plan, list[tuple[str, int | None]]]:
+        calls: list[tuple[str, int | None]] = []
+
+        def simulate(edge, state, path, budget=None):
+            calls.append((edge.label, budget))
+            steps = cost[edge.label]
+            return EdgeOutcome(steps, edge.label) if budget is None or steps <= budget else None
+
+        plan = shortest_plan(g, 0, "", simulate, max_expansions_per_node=cap, skip_dead_arrivals=skip)
+        assert plan is not None
+        return plan, calls
+
+    # a reaches 3 at cost 1: e (from 2 at cost 0) and c (from 1 at cost 1) can only arrive later
+    cost = {"a": 1, "b": 1, "c": 4, "d": 0, "e": 3, "f": 2, "g": 2}
+    (eager, eager_calls), (lazy, lazy_calls) = search(cost, False), search(cost, True)
+    assert eager.nodes == lazy.nodes == [0, 3, 4, 5] and eager.cost == lazy.cost == 5
+    assert [c for c, _ in eager_calls] == ["a", "b", "d", "e", "f", "c", "g"]
+    assert [c for c, _ in lazy_calls] == ["a", "b", "d", "f", "g"]
+    # a costs 5: e may still beat it within 4 steps (and does), then c has 1 step to beat e's label
+    cost["a"] = 5
+    (eager, _), (lazy, lazy_calls) = search(cost, False), search(cost, True)
+    assert eager.nodes == lazy.nodes == [0, 2, 3, 4, 5] and eager.cost == lazy.cost == 7
+    assert lazy_calls == [("a", None), ("b", None), ("d", None), ("e", 4), ("c", 1), ("f", None), ("g", None)]
+    # without a cap on expansions every arrival may matter: nothing is skipped
+    _, calls = search(cost, True, cap=None)
+    assert ("c", None) in calls
 
 
 def test_shortest_plan_keeps_the_cheaper_goal_path():

@@ -108,7 +108,9 @@ class AbstractPlanner:
                                          min(limits) if limits else None)
             return EdgeOutcome(rollout.steps, rollout.end_state) if rollout.reached else None
 
-        plan = shortest_plan_or_options(graph, 0, state, simulate, self.config.max_expansions_per_node)
+        # the per-step replanner looks up ways on in the simulated edge costs: keep that table complete
+        plan = shortest_plan_or_options(graph, 0, state, simulate, self.config.max_expansions_per_node,
+                                        skip_dead_arrivals=not system.replan_every_step)
         return graph, plan
 
     def solve(self, env: SlapEnv, task_seed: int, on_step: StepHook | None = None) -> Episode:

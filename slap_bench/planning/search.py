@@ -7,6 +7,7 @@ they are tested on hand-made graphs with known answers.
 
 from __future__ import annotations
 
+import bisect
 import heapq
 import itertools
 from collections.abc import Callable, Hashable
@@ -52,6 +53,7 @@ def shortest_plan(
     start_state: S,
     simulate: BudgetedSimulate,
     max_expansions_per_node: int | None = None,
+    skip_dead_arrivals: bool = True,
 ) -> Plan[S] | None:
     """Path-dependent Dijkstra over (node, path) labels.
 
@@ -68,12 +70,23 @@ def shortest_plan(
     limit) and not at all when no step is left. Every plan it could change is costlier than the best one,
     so the plan is the same as with unbounded simulation, except that a retry sample also replaces a sample
     that only succeeded too late to matter.
+
+    With a cap k on expansions, an arrival at a node is dead once k labels there cost no more than it:
+    those pop first (ties in push order) and use up the node's expansions. With
+    ``skip_dead_arrivals`` an edge into a node that has k known labels is simulated only with the steps
+    that would still beat the k-th cheapest (not at all when none are left), for the same reason and with
+    the same retry exception as the goal bound. The plan is unchanged; the simulations saved are those of
+    edges into nodes already reached more cheaply (diamonds of the abstract graph: the same objects moved
+    in another order). ``Plan.edge_costs`` then lacks the skipped edges (turn it off where a complete
+    table matters: the per-step replanner).
     """
     tie = itertools.count()
     queue: list[tuple[int, int, int, tuple[int, ...], list[Edge], list[EdgeOutcome[S]], S]] = [
         (0, next(tie), start, (), [], [], start_state)
     ]
     expansions_at: dict[int, int] = {}
+    arrivals: dict[int, list[int]] = {start: [0]}  # sorted costs of the labels pushed at each node
+    cap = max_expansions_per_node if skip_dead_arrivals else None
     best: Plan[S] | None = None
     expansions = simulations = 0
     edge_costs: dict[int, int] = {}
@@ -95,6 +108,12 @@ def shortest_plan(
             budget = None if best is None else best.cost - cost - 1  # steps that still beat the best path
             if budget is not None and budget < 1:
                 break
+            known = arrivals.get(edge.target, ())
+            if cap is not None and len(known) >= cap and edge.target not in graph.goal_nodes:
+                alive = known[cap - 1] - cost - 1  # steps within which this arrival still gets expanded
+                if alive < 1:
+                    continue
+                budget = alive if budget is None else min(budget, alive)
             outcome = simulate(edge, state, here, budget)
             simulations += 1
             if outcome is None:
@@ -107,6 +126,7 @@ def shortest_plan(
             if edge.target in graph.goal_nodes:
                 best = Plan(total, [*edges, edge], [*outcomes, outcome], [*here, edge.target])
                 continue
+            bisect.insort(arrivals.setdefault(edge.target, []), total)
             heapq.heappush(
                 queue, (total, next(tie), edge.target, here, [*edges, edge], [*outcomes, outcome], outcome.end_state)
             )
@@ -121,15 +141,17 @@ def shortest_plan_or_options(
     start_state: S,
     simulate: BudgetedSimulate,
     max_expansions_per_node: int | None = None,
+    skip_dead_arrivals: bool = True,
 ) -> Plan[S] | None:
     """``shortest_plan``, and if it finds nothing on a graph with shortcuts, the same search over the given
     options alone. With a cap on expansions per node, the first path to reach a node is the one expanded
     there; a shortcut can get there first in a low-level state from which the options fail (a blocker
     pushed where no grasp fits) and so cut off every goal path that the options alone would have found.
     The fallback keeps SLAP's success at least Pure Planning's."""
-    plan = shortest_plan(graph, start, start_state, simulate, max_expansions_per_node)
+    plan = shortest_plan(graph, start, start_state, simulate, max_expansions_per_node, skip_dead_arrivals)
     if plan is None and any(e.is_shortcut for e in graph.edges):
-        plan = shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node)
+        plan = shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node,
+                             skip_dead_arrivals)
     return plan
 
 
