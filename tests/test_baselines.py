@@ -11,6 +11,7 @@ import pytest
 
 from slap_bench.baselines.common import replay_actions
 from slap_bench.harness.results import decode_actions
+from slap_bench.leaderboard.validate import validate_data
 from slap_bench.run import main
 from slap_bench.tasks.obstacle2d.system import Obstacle2DSystem
 
@@ -41,9 +42,14 @@ def test_smoke_run_writes_valid_episodes_that_replay(runs: Path, method: str) ->
     system = Obstacle2DSystem()
     episodes = run["episodes"]
     assert [e["task_seed"] for e in episodes] == [10000, 10001]
+    # a leaderboard submission as it is, apart from its custom task seeds (not a frozen split)
+    errors = [str(i) for i in validate_data(res).errors if not i.path.startswith("protocol.")]
+    assert not errors, errors
+    flat = not res["method"]["uses"]["abstractions"]
     for e in episodes:
         actions = decode_actions(e["actions_b64"], 3)
-        assert len(actions) == e["executed_steps"] == sum(s["steps"] for s in e["abstract_plan"])
+        assert len(actions) == e["executed_steps"]
+        assert e["abstract_plan"] == [] if flat else sum(s["steps"] for s in e["abstract_plan"]) == len(actions)
         assert e["executed_steps"] <= 100
         assert e["plan_length"] == (e["executed_steps"] if e["success"] else 100)
         success, _ = replay_actions(system, e["task_seed"], actions)

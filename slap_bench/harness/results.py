@@ -207,6 +207,9 @@ def make_submission(
 
     card = METHOD_CARDS.get(method["name"])
     bench_env = BENCHMARK_ENVS.get(env)
+    if card is not None and not card.uses["abstractions"]:
+        # a method without abstractions has no abstract plan: its episode is one stretch of its own policy
+        runs = [{**r, "episodes": [{**e, "abstract_plan": []} for e in r["episodes"]]} for r in runs]
     versions = dict(provenance.get("versions") or {})
     task_seeds = list(split["task_seeds"])
     return {
