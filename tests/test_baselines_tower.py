@@ -46,7 +46,11 @@ def _check(out: Path, method: str, system, replay: bool) -> dict:
     [e] = run["episodes"]
     assert e["task_seed"] == 10000
     actions = decode_actions(e["actions_b64"], 8)
-    assert len(actions) == e["executed_steps"] == sum(s["steps"] for s in e["abstract_plan"]) > 0
+    assert len(actions) == e["executed_steps"] > 0
+    if res["method"]["uses"]["abstractions"]:
+        assert sum(s["steps"] for s in e["abstract_plan"]) == len(actions)
+    else:
+        assert e["abstract_plan"] == []  # a flat policy has no abstract plan
     assert e["executed_steps"] <= LIMIT
     assert e["plan_length"] == (e["executed_steps"] if e["success"] else LIMIT)
     assert np.all(np.abs(actions) <= 1.0 + 1e-6)  # the env's one action box (networks are scaled into it)
