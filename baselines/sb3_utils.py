@@ -76,7 +76,7 @@ def ppo_model(vec: Any, cfg: SB3PPOConfig, seed: int):
     )
 
 
-CHECKPOINT_EVERY = 50_000  # env steps between training checkpoints (TrainingCheckpoint; tens of kB each)
+CHECKPOINT_EVERY = 50_000  # env steps between training checkpoints (TrainingCheckpoint; ~100 kB each)
 
 
 def make_monitor(budget: int, curves: CurveLogger, checkpoint: TrainingCheckpoint | None = None,
@@ -96,6 +96,7 @@ def make_monitor(budget: int, curves: CurveLogger, checkpoint: TrainingCheckpoin
             self.episodes = 0
             self.successes = 0
             self.resumed_from = 0
+            self.resumed_wall_clock_s = 0.0  # training wall clock of the stopped run, at its checkpoint
             self._next_save = every
 
         def _on_step(self) -> bool:
@@ -132,6 +133,7 @@ def make_monitor(budget: int, curves: CurveLogger, checkpoint: TrainingCheckpoin
             while self._next_save <= self.env_steps:
                 self._next_save += every
             curves.restore(state["curves"])
+            self.resumed_wall_clock_s = float(state["curves"]["wall_clock_s"])
 
     return Monitor()
 
@@ -154,6 +156,7 @@ def train_summary(monitor: Any, curves: CurveLogger) -> dict[str, Any]:
         "train_success_rate": monitor.successes / monitor.episodes if monitor.episodes else 0.0,
         "train_success_rate_last": last[-1]["success_rate"] if last else None,
         "resumed_from_env_steps": int(getattr(monitor, "resumed_from", 0)),
+        "resumed_from_wall_clock_s": round(float(getattr(monitor, "resumed_wall_clock_s", 0.0)), 2),
     }
 
 

@@ -185,6 +185,7 @@ def test_stopped_training_resumes_from_its_checkpoint(tmp_path: Path, monkeypatc
     monkeypatch.setattr(TaskEnv, "step_env", step)
     report = method.train(ctx)
     assert report["resumed_from_env_steps"] == saved["env_steps"]
+    assert report["resumed_from_wall_clock_s"] == round(saved["curves"]["wall_clock_s"], 2) > 0
     assert report["env_steps"]["train"] >= preset.config.ppo.total_env_steps
     assert not checkpoint.path.exists() and method.store(ctx).finished()
     rows = (ctx.out_dir / "curves.csv").read_text().splitlines()[1:]
