@@ -7,13 +7,9 @@
 # <= 2 h abstract_subgoals, <= 4.5 h abstract_her. ppo and hrl resume a stopped run from their checkpoint.
 # Usage: bash scripts/benchmark_baselines_obstacle2d.sh [OUT] [METHOD ...]
 set -euo pipefail
-root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-bash "$root/scripts/setup.sh"
-cd "$root"
-out="${1:-runs/bench}"
+source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
 shift $(( $# > 0 ? 1 : 0 ))
 methods=("$@"); [ ${#methods[@]} -eq 0 ] && methods=(ppo hrl hrl_masked sac_her sol abstract_subgoals abstract_her)
-py=.venv/bin/python
 for method in "${methods[@]}"; do
   preset=paper; [ "$method" = sol ] && preset=default
   $py -m slap_bench.run --method "$method" --env obstacle2d --preset "$preset" --seed 0 1 2 --out "$out"

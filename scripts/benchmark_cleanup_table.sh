@@ -4,11 +4,7 @@
 # task 10003 whose last shortcut sweeps the remaining toys into the bin with the held wiper.
 # About 2.5 h on 2 CPU cores. Usage: bash scripts/benchmark_cleanup_table.sh [OUT]
 set -euo pipefail
-root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-bash "$root/scripts/setup.sh"
-cd "$root"
-out="${1:-runs/bench}"
-py=.venv/bin/python
+source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
 env=cleanup_table
 $py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 --out "$out"
 # Two toys instead of three (duck and dinosaur), the trained library reused without retraining.

@@ -6,11 +6,7 @@
 # SLAP episode whose plan uses a learned wiggle shortcut (a blocker pushed aside without a grasp).
 # A few hours on 2 CPU cores. Usage: bash scripts/benchmark_cluttered_drawer.sh [OUT]
 set -euo pipefail
-root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-bash "$root/scripts/setup.sh"
-cd "$root"
-out="${1:-runs/bench}"
-py=.venv/bin/python
+source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
 env=cluttered_drawer
 $py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 --out "$out"
 $py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 \

@@ -4,11 +4,7 @@
 # retraining, through object substitution), certified by replay, then the leaderboard is rendered.
 # About 15-20 minutes on 2 CPU cores. Usage: bash scripts/benchmark_obstacle2d.sh [OUT]
 set -euo pipefail
-root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-bash "$root/scripts/setup.sh"
-cd "$root"
-out="${1:-runs/bench}"
-py=.venv/bin/python
+source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
 $py -m slap_bench.run --method slap pure_planning --env obstacle2d --preset default --seed 0 1 2 3 4 --out "$out"
 for split in test_distractors test_two_obstacles test_heavy test_stochastic test_occluded test_new_goal; do
   $py -m slap_bench.run --method slap pure_planning --env obstacle2d --preset default --seed 0 1 2 3 4 \

@@ -4,11 +4,7 @@
 # shortcuts reused without retraining, through object substitution), the plan-length-vs-RL-steps curve and
 # a video of a SLAP episode. Several hours on 2 CPU cores. Usage: bash scripts/benchmark_obstacle_tower.sh [OUT]
 set -euo pipefail
-root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-bash "$root/scripts/setup.sh"
-cd "$root"
-out="${1:-runs/bench}"
-py=.venv/bin/python
+source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
 $py -m slap_bench.run --method slap pure_planning --env obstacle_tower --preset default --seed 0 --workers 4 \
   --out "$out"
 for split in test_two_obstacles test_four_obstacles test_distractors test_heavy; do
