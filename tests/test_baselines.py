@@ -5,6 +5,8 @@ made with other settings or a tampered checkpoint."""
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -203,3 +205,18 @@ def test_a_checkpoint_of_other_settings_is_refused(tmp_path: Path) -> None:
     (tmp_path / "in_progress.pt").write_bytes(b"not a torch file")
     with pytest.raises(Exception, match="delete it"):
         TrainingCheckpoint(tmp_path / "in_progress.pt", "aaaa").load()
+
+
+def test_hrl_exploration_probe_counts_every_decision() -> None:
+    """``scripts/probe_hrl_exploration.py`` (the evidence for HRL's 0 % in docs/baselines.md): the shares
+    cover every decision, and a bad preset fails with the valid choices."""
+    script = Path(__file__).resolve().parents[1] / "scripts" / "probe_hrl_exploration.py"
+    out = subprocess.run([sys.executable, str(script), "--preset", "smoke", "--episodes", "2"], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    row = json.loads(out.stdout)
+    assert row["grounded_skills"] == 24 and 0.0 <= row["goal_rate"] <= 1.0
+    assert row["decisions_per_episode"] >= 1
+    assert abs(sum(row["decision_shares"].values()) - 1.0) < 1e-3
+    bad = subprocess.run([sys.executable, str(script), "--preset", "nope"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "valid presets" in bad.stderr
