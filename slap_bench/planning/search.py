@@ -108,8 +108,8 @@ def shortest_plan(
             budget = None if best is None else best.cost - cost - 1  # steps that still beat the best path
             if budget is not None and budget < 1:
                 break
-            known = arrivals.get(edge.target, ())
-            if cap is not None and len(known) >= cap and edge.target not in graph.goal_nodes:
+            known = arrivals.get(edge.target, ())  # goal nodes are never pushed, so never capped here
+            if cap is not None and len(known) >= cap:
                 alive = known[cap - 1] - cost - 1  # steps within which this arrival still gets expanded
                 if alive < 1:
                     continue
