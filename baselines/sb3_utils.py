@@ -3,6 +3,7 @@ the callback that counts real env steps, logs learning curves and stops at the b
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -116,18 +117,13 @@ def make_monitor(budget: int, curves: CurveLogger, checkpoint: TrainingCheckpoin
                 return
             while self._next_save <= self.env_steps:
                 self._next_save += every
-            model = self.model
             checkpoint.save({
                 "env_steps": self.env_steps, "episodes": self.episodes, "successes": self.successes,
-                "num_timesteps": int(model.num_timesteps), "n_updates": int(getattr(model, "_n_updates", 0)),
-                "policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict(),
-                "curves": curves.state(),
+                **model_state(self.model), "curves": curves.state(),
             })
 
         def restore(self, model: Any, state: dict[str, Any]) -> None:
-            model.policy.load_state_dict(state["policy"])
-            model.policy.optimizer.load_state_dict(state["optimizer"])
-            model.num_timesteps, model._n_updates = int(state["num_timesteps"]), int(state["n_updates"])
+            restore_model_state(model, state)
             self.env_steps = self.resumed_from = int(state["env_steps"])
             self.episodes, self.successes = int(state["episodes"]), int(state["successes"])
             while self._next_save <= self.env_steps:
@@ -136,6 +132,88 @@ def make_monitor(budget: int, curves: CurveLogger, checkpoint: TrainingCheckpoin
             self.resumed_wall_clock_s = float(state["curves"]["wall_clock_s"])
 
     return Monitor()
+
+
+def _optimizers(model: Any) -> dict[str, Any]:
+    """The optimizers of an SB3 model by name: the actor-critic's (PPO), or actor, critic and entropy
+    coefficient (SAC)."""
+    if hasattr(model, "actor") and hasattr(model, "critic"):
+        found = {"actor": model.actor.optimizer, "critic": model.critic.optimizer}
+        if getattr(model, "ent_coef_optimizer", None) is not None:
+            found["ent_coef"] = model.ent_coef_optimizer
+        return found
+    return {"policy": model.policy.optimizer}
+
+
+# Replay-buffer arrays saved with a checkpoint: the filled rows of each (HER's episode bookkeeping included)
+_BUFFER_ROWS = ("actions", "rewards", "dones", "timeouts", "ep_start", "ep_length")
+
+
+def _buffer_state(buffer: Any) -> dict[str, Any]:
+    rows = buffer.buffer_size if buffer.full else buffer.pos
+
+    def cut(array: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(np.ascontiguousarray(array[:rows]).copy())
+
+    state: dict[str, Any] = {"pos": int(buffer.pos), "full": bool(buffer.full), "rows": int(rows)}
+    for name in ("observations", "next_observations"):
+        arrays = getattr(buffer, name)
+        state[name] = {k: cut(v) for k, v in arrays.items()} if isinstance(arrays, dict) else cut(arrays)
+    state.update({name: cut(getattr(buffer, name)) for name in _BUFFER_ROWS if hasattr(buffer, name)})
+    if hasattr(buffer, "_current_ep_start"):
+        state["current_ep_start"] = torch.from_numpy(buffer._current_ep_start.copy())
+    return state
+
+
+def _restore_buffer(buffer: Any, state: dict[str, Any]) -> None:
+    rows = int(state["rows"])
+    for name in ("observations", "next_observations"):
+        arrays, saved = getattr(buffer, name), state[name]
+        if isinstance(arrays, dict):
+            for k in arrays:
+                arrays[k][:rows] = saved[k].numpy()
+        else:
+            arrays[:rows] = saved.numpy()
+    for name in _BUFFER_ROWS:
+        if name in state:
+            getattr(buffer, name)[:rows] = state[name].numpy()
+    buffer.pos, buffer.full = int(state["pos"]), bool(state["full"])
+    if "current_ep_start" in state:
+        buffer._current_ep_start[:] = state["current_ep_start"].numpy()
+        # The envs start new episodes: close the one that was under way (HER samples only whole episodes).
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            buffer.truncate_last_trajectory()
+
+
+def model_state(model: Any) -> dict[str, Any]:
+    """What a checkpoint keeps of an SB3 model (tensors and numbers only): the policy (SAC's includes its
+    critics and target critics), every optimizer, SAC's entropy coefficient, the step and update counters,
+    and an off-policy model's replay buffer (its filled rows: 188 bytes per Obstacle 2D transition, so ~190 MB at 1e6)."""
+    state: dict[str, Any] = {
+        "num_timesteps": int(model.num_timesteps), "n_updates": int(getattr(model, "_n_updates", 0)),
+        "policy": model.policy.state_dict(),
+        "optimizers": {name: opt.state_dict() for name, opt in _optimizers(model).items()},
+    }
+    if getattr(model, "log_ent_coef", None) is not None:
+        state["log_ent_coef"] = model.log_ent_coef.detach().clone()
+    if getattr(model, "replay_buffer", None) is not None:
+        state["replay_buffer"] = _buffer_state(model.replay_buffer)
+    return state
+
+
+def restore_model_state(model: Any, state: dict[str, Any]) -> None:
+    """Inverse of :func:`model_state` on a freshly built model of the same settings."""
+    model.policy.load_state_dict(state["policy"])
+    saved = state["optimizers"] if "optimizers" in state else {"policy": state["optimizer"]}  # PPO's first format
+    for name, opt in _optimizers(model).items():
+        opt.load_state_dict(saved[name])
+    if "log_ent_coef" in state:
+        with torch.no_grad():
+            model.log_ent_coef.copy_(state["log_ent_coef"])
+    if "replay_buffer" in state:
+        _restore_buffer(model.replay_buffer, state["replay_buffer"])
+    model.num_timesteps, model._n_updates = int(state["num_timesteps"]), int(state["n_updates"])
 
 
 def learn(model: Any, budget: int, monitor: Any, checkpoint: TrainingCheckpoint | None = None) -> None:

@@ -155,7 +155,11 @@ def test_flat_policy_on_an_env_with_other_objects_fails_with_the_reason(runs: Pa
     assert not episodes[0].success and episodes[0].plan_length == 100 and "features" in episodes[0].failure
 
 
-@pytest.mark.parametrize("method_name", ["ppo", "hrl"])
+def _budget(config) -> int:
+    return (config.sac if hasattr(config, "sac") else config.ppo).total_env_steps
+
+
+@pytest.mark.parametrize("method_name", ["ppo", "hrl", "sac_her"])
 def test_stopped_training_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                       method_name: str) -> None:
     from slap_bench.baselines import sb3_utils
@@ -165,15 +169,16 @@ def test_stopped_training_resumes_from_its_checkpoint(tmp_path: Path, monkeypatc
     from slap_bench.harness.method import RunContext
     from slap_bench.harness.methods import METHODS
 
-    monkeypatch.setattr(sb3_utils, "CHECKPOINT_EVERY", 500)
     preset = baseline_presets(method_name, "obstacle2d")["smoke"]
+    budget = _budget(preset.config)
+    monkeypatch.setattr(sb3_utils, "CHECKPOINT_EVERY", budget // 6)
     ctx = RunContext("obstacle2d", preset, ENVS["obstacle2d"].system_factory(), [0, 1], 0, tmp_path / "seed0",
                      progress=False)
     method = METHODS[method_name]
     step = TaskEnv.step_env
 
     def stop_late(self: TaskEnv, action):  # the process is killed two thirds of the way through the budget
-        if self.env_steps >= 2000:
+        if self.env_steps >= budget * 2 // 3:
             raise KeyboardInterrupt
         return step(self, action)
 
@@ -182,17 +187,19 @@ def test_stopped_training_resumes_from_its_checkpoint(tmp_path: Path, monkeypatc
         method.train(ctx)
     checkpoint = method.checkpoint(ctx)
     saved = checkpoint.load()
-    assert saved is not None and 500 <= saved["env_steps"] <= 2000
+    assert saved is not None and budget // 6 <= saved["env_steps"] <= budget * 2 // 3
     assert not method.store(ctx).finished()
+    if method_name == "sac_her":  # the replay buffer travels with the checkpoint
+        assert saved["replay_buffer"]["rows"] == saved["env_steps"] and "ent_coef" in saved["optimizers"]
     monkeypatch.setattr(TaskEnv, "step_env", step)
     report = method.train(ctx)
     assert report["resumed_from_env_steps"] == saved["env_steps"]
     assert report["resumed_from_wall_clock_s"] == round(saved["curves"]["wall_clock_s"], 2) > 0
-    assert report["env_steps"]["train"] >= preset.config.ppo.total_env_steps
+    assert report["env_steps"]["train"] >= budget
     assert not checkpoint.path.exists() and method.store(ctx).finished()
     rows = (ctx.out_dir / "curves.csv").read_text().splitlines()[1:]
     steps = [int(r.split(",")[0]) for r in rows]
-    assert steps == sorted(set(steps)) and steps[-1] >= preset.config.ppo.total_env_steps
+    assert steps == sorted(set(steps)) and steps[-1] >= budget
     assert int(rows[-1].split(",")[1]) > saved["episodes"]  # the episode count carries on
 
 
@@ -220,3 +227,72 @@ def test_hrl_exploration_probe_counts_every_decision() -> None:
     assert abs(sum(row["decision_shares"].values()) - 1.0) < 1e-3
     bad = subprocess.run([sys.executable, str(script), "--preset", "nope"], capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0 and "valid presets" in bad.stderr
+
+
+def test_sac_her_model_state_round_trips(tmp_path: Path) -> None:
+    """A SAC+HER checkpoint restores the networks, optimizers, entropy coefficient and the HER replay
+    buffer into a fresh model, which then trains on (the unfinished episode is closed for HER)."""
+    import functools
+
+    import numpy as np
+    import torch
+
+    from slap_bench.baselines.presets import baseline_presets
+    from slap_bench.baselines.sac_her import HerTaskEnv, derive_goal_spec, sac_model
+    from slap_bench.baselines.sb3_utils import make_vec_env, model_state, restore_model_state
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.harness.presets import PRESETS
+
+    cfg = baseline_presets("sac_her", "obstacle2d")["smoke"].config.sac
+    factory = ENVS["obstacle2d"].system_factory()
+    goal = derive_goal_spec(factory(), 0, PRESETS["obstacle2d"]["smoke"].slap.planner)
+
+    def build():
+        return sac_model(make_vec_env([functools.partial(HerTaskEnv, factory, [0, 1], goal)]), cfg, 0)
+
+    trained = build()
+    trained.learn(total_timesteps=250)
+    state = model_state(trained)
+    fresh = build()
+    restore_model_state(fresh, state)
+    old, new = trained.replay_buffer, fresh.replay_buffer
+    assert new.pos == old.pos == 250
+    for key in old.observations:
+        assert np.array_equal(new.observations[key][:250], old.observations[key][:250])
+    assert np.array_equal(new.actions[:250], old.actions[:250])
+    assert (old.ep_length[:200] == 100).all() and (old.ep_length[200:250] == 0).all()  # 2 episodes + an open one
+    assert np.array_equal(new.ep_length[:200], old.ep_length[:200])
+    assert (new.ep_length[200:250] == 50).all() and (new._current_ep_start == 250).all()  # the open one, closed
+    for (name, a), b in zip(trained.policy.state_dict().items(), fresh.policy.state_dict().values(), strict=True):
+        assert torch.equal(a, b), name
+    assert torch.equal(trained.log_ent_coef, fresh.log_ent_coef) and fresh.num_timesteps == 250
+    fresh.learn(total_timesteps=60, reset_num_timesteps=False)  # samples from the restored buffer
+    assert fresh.replay_buffer.pos == 310
+
+
+def test_ppo_checkpoint_of_the_first_format_still_restores() -> None:
+    """Checkpoints written before SAC's support kept PPO's one optimizer under ``optimizer``."""
+    import torch
+
+    from slap_bench.baselines.common import TaskEnv
+    from slap_bench.baselines.presets import baseline_presets
+    from slap_bench.baselines.sb3_utils import make_vec_env, model_state, ppo_model, restore_model_state
+    from slap_bench.harness.envs import ENVS
+
+    cfg = baseline_presets("ppo", "obstacle2d")["smoke"].config.ppo
+    factory = ENVS["obstacle2d"].system_factory()
+
+    def build():
+        return ppo_model(make_vec_env([lambda: TaskEnv(factory, [0])]), cfg, 0)
+
+    trained = build()
+    trained.learn(total_timesteps=cfg.n_steps)
+    state = model_state(trained)
+    state["optimizer"] = state.pop("optimizers")["policy"]
+    fresh = build()
+    restore_model_state(fresh, state)
+    assert fresh.policy.optimizer.state_dict()["state"].keys() == trained.policy.optimizer.state_dict()["state"].keys()
+    first = next(iter(trained.policy.optimizer.state_dict()["state"]))
+    assert torch.equal(fresh.policy.optimizer.state_dict()["state"][first]["exp_avg"],
+                       trained.policy.optimizer.state_dict()["state"][first]["exp_avg"])
+    assert fresh.num_timesteps == trained.num_timesteps > 0
