@@ -48,6 +48,7 @@ from slap_bench.baselines.sac_her import sac_model, sac_policy
 from slap_bench.baselines.sb3_utils import (
     SB3PPOConfig,
     SB3SACConfig,
+    learn,
     make_monitor,
     make_vec_env,
     ppo_model,
@@ -251,10 +252,11 @@ class AbstractSubgoalsBaseline(BaselineMethod):
         vec = make_vec_env([make] * cfg.ppo.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.ppo.log_every, ctx.preset.slap.shortcut_horizon,
                              f"{self.name} ({ctx.env_name})")
-        monitor = make_monitor(budget, curves)
+        checkpoint = self.checkpoint(ctx)
+        monitor = make_monitor(budget, curves, checkpoint)
         try:
             model = ppo_model(vec, cfg.ppo, ctx.seed)
-            model.learn(total_timesteps=budget, callback=monitor)
+            learn(model, budget, monitor, checkpoint)
         finally:
             vec.close()
         curves.close(monitor.env_steps)
@@ -337,11 +339,14 @@ class AbstractHERBaseline(BaselineMethod):
                                               meta["object_types"], ctx.preset.slap.shortcut_horizon, True)])
         curves = CurveLogger(ctx.out_dir, cfg.sac.log_every, ctx.preset.slap.shortcut_horizon,
                              f"{self.name} ({ctx.env_name})")
-        monitor = make_monitor(budget, curves)
+        checkpoint = self.checkpoint(ctx)
+        monitor = make_monitor(budget, curves, checkpoint)
         buffer_class, buffer_kwargs = node_her_buffer(pool)
-        model = sac_model(vec, cfg.sac, ctx.seed, buffer_class, buffer_kwargs)
-        model.learn(total_timesteps=budget, callback=monitor)
-        vec.close()
+        try:
+            model = sac_model(vec, cfg.sac, ctx.seed, buffer_class, buffer_kwargs)
+            learn(model, budget, monitor, checkpoint)
+        finally:
+            vec.close()
         curves.close(monitor.env_steps)
         return {"policy.pt": model.policy}, _report(data, monitor, curves), meta
 

@@ -363,6 +363,62 @@ class TrainingCheckpoint:
         self.path.unlink(missing_ok=True)
 
 
+class LoopCheckpoint:
+    """Periodic checkpoints of a hand-written PPO loop (``hrl_masked``, ``sol``), in a
+    :class:`TrainingCheckpoint`: at an update boundary every ``every`` env steps, the network, its optimizer,
+    the minibatch generator, torch's global RNG (action sampling), the env step count, the loop's own
+    counters and the learning curve. :meth:`resume` puts them back into a freshly built loop."""
+
+    def __init__(self, checkpoint: TrainingCheckpoint, every: int) -> None:
+        self.checkpoint = checkpoint
+        self.every = max(1, int(every))
+        self.resumed_from = 0
+        self.resumed_wall_clock_s = 0.0
+        self._next = self.every
+
+    def resume(self, net: torch.nn.Module, optimizer: torch.optim.Optimizer, generator: torch.Generator, env: Any,
+               curves: CurveLogger) -> dict[str, Any] | None:
+        """Restore the last checkpoint, if any; returns its saved counters (None when starting afresh)."""
+        state = self.checkpoint.load()
+        if state is None:
+            return None
+        net.load_state_dict(state["net"])
+        optimizer.load_state_dict(state["optimizer"])
+        generator.set_state(state["generator"])
+        torch.set_rng_state(state["torch_rng"])
+        env.env_steps = self.resumed_from = int(state["env_steps"])
+        curves.restore(state["curves"])
+        self.resumed_wall_clock_s = float(state["curves"]["wall_clock_s"])
+        self._advance(env.env_steps)
+        return state["counters"]
+
+    def first_seed(self, seed: int) -> int:
+        """Seed of the run's first episode: ``seed``, or after a resume one derived from it and the step count
+        (the envs start new episodes, drawn reproducibly)."""
+        if not self.resumed_from:
+            return seed
+        return int(np.random.SeedSequence([seed, self.resumed_from]).generate_state(1)[0])
+
+    def maybe_save(self, net: torch.nn.Module, optimizer: torch.optim.Optimizer, generator: torch.Generator, env: Any,
+                   curves: CurveLogger, counters: dict[str, Any], budget: int) -> None:
+        if env.env_steps < self._next or env.env_steps >= budget:
+            return
+        self._advance(env.env_steps)
+        self.checkpoint.save({
+            "env_steps": int(env.env_steps), "episodes": int(counters.get("episodes", 0)), "counters": counters,
+            "net": net.state_dict(), "optimizer": optimizer.state_dict(), "generator": generator.get_state(),
+            "torch_rng": torch.get_rng_state(), "curves": curves.state(),
+        })
+
+    def report(self) -> dict[str, Any]:
+        return {"resumed_from_env_steps": self.resumed_from,
+                "resumed_from_wall_clock_s": round(self.resumed_wall_clock_s, 2)}
+
+    def _advance(self, env_steps: int) -> None:
+        while self._next <= env_steps:
+            self._next += self.every
+
+
 # ---- learning curves --------------------------------------------------------------------------------
 CURVE_FIELDS = ("env_steps", "episodes", "success_rate", "plan_length_mean", "wall_clock_s")
 

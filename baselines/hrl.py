@@ -30,11 +30,13 @@ import torch
 from torch import nn
 
 from slap_bench.abstractions.structs import ObjectCentricState
+from slap_bench.baselines import sb3_utils
 from slap_bench.baselines.base import BaselineMethod
 from slap_bench.baselines.common import (
     OMIT_IF_DEFAULT,
     CurveLogger,
     EpisodeRunner,
+    LoopCheckpoint,
     ModelStore,
     TaskEnv,
     evaluate_episodes,
@@ -263,8 +265,10 @@ class HRLMaskedBaseline(BaselineMethod):
         optimizer = torch.optim.Adam(net.parameters(), lr=p.learning_rate, eps=1e-5)
         generator = torch.Generator().manual_seed(ctx.seed)
         curves = CurveLogger(ctx.out_dir, p.log_every, system.max_episode_steps, f"{self.name} ({ctx.env_name})")
-        state = env.reset_state(seed=ctx.seed)
-        episodes = successes = 0
+        saver = LoopCheckpoint(self.checkpoint(ctx), sb3_utils.CHECKPOINT_EVERY)
+        counters = saver.resume(net, optimizer, generator, env, curves) or {"episodes": 0, "successes": 0}
+        episodes, successes = int(counters["episodes"]), int(counters["successes"])
+        state = env.reset_state(seed=saver.first_seed(ctx.seed))
         while env.env_steps < p.total_env_steps:
             buf: dict[str, list[Any]] = {k: [] for k in ("obs", "mask", "choice", "low", "logp", "value", "reward",
                                                          "terminal", "done", "next_obs", "next_mask")}
@@ -297,9 +301,11 @@ class HRLMaskedBaseline(BaselineMethod):
                     curves.episode(success, env._t)
                     state = env.reset_state()
             self._update(net, optimizer, buf, p, generator)
+            saver.maybe_save(net, optimizer, generator, env, curves, {"episodes": episodes, "successes": successes},
+                             p.total_env_steps)
         curves.close(env.env_steps)
         report = {"env_steps": {"train": int(env.env_steps)}, "train_episodes": episodes,
-                  "train_success_rate": successes / episodes if episodes else 0.0}
+                  "train_success_rate": successes / episodes if episodes else 0.0, **saver.report()}
         meta = {"obs_dim": observation_dim(system), "act_dim": int(act_dim), "skills": [str(op) for op in ops]}
         return {"policy.pt": net}, report, meta
 

@@ -77,7 +77,7 @@ def ppo_model(vec: Any, cfg: SB3PPOConfig, seed: int):
     )
 
 
-CHECKPOINT_EVERY = 50_000  # env steps between training checkpoints (TrainingCheckpoint; ~100 kB each)
+CHECKPOINT_EVERY = 50_000  # env steps between training checkpoints of every baseline (TrainingCheckpoint)
 
 
 def make_monitor(budget: int, curves: CurveLogger, checkpoint: TrainingCheckpoint | None = None,

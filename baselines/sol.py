@@ -41,11 +41,13 @@ from torch import nn
 
 from slap_bench.abstractions.structs import AbstractState, ObjectCentricState
 from slap_bench.abstractions.system import System
+from slap_bench.baselines import sb3_utils
 from slap_bench.baselines.base import BaselineMethod
 from slap_bench.baselines.common import (
     OMIT_IF_DEFAULT,
     CurveLogger,
     EpisodeRunner,
+    LoopCheckpoint,
     ModelStore,
     TaskEnv,
     evaluate_episodes,
@@ -368,8 +370,13 @@ class SOLBaseline(BaselineMethod):
         agent = SOLAgent(system, net, options, cfg)
         limit = system.max_episode_steps
         curves = CurveLogger(ctx.out_dir, cfg.log_every, limit, f"{self.name} ({ctx.env_name})")
-        episodes = successes = updates = 0
-        option_calls: dict[str, list[int]] = {o.id: [0, 0] for o in options}  # calls, reached
+        saver = LoopCheckpoint(self.checkpoint(ctx), sb3_utils.CHECKPOINT_EVERY)
+        counters = saver.resume(net, optimizer, generator, env, curves) or {
+            "episodes": 0, "successes": 0, "updates": 0,
+            "option_calls": {o.id: [0, 0] for o in options},  # calls, reached
+        }
+        episodes, successes, updates = (int(counters[k]) for k in ("episodes", "successes", "updates"))
+        option_calls: dict[str, list[int]] = {k: [int(n) for n in v] for k, v in counters["option_calls"].items()}
 
         def step(action: np.ndarray, label: str, shortcut_id: str | None):
             return env.skill_step(action, label)
@@ -378,7 +385,7 @@ class SOLBaseline(BaselineMethod):
         while env.env_steps < cfg.total_env_steps:
             buffer = SOLBuffer(len(options), obs_dim, act_dim, n_choices)
             while len(buffer) < cfg.n_steps and env.env_steps < cfg.total_env_steps:
-                state = env.reset_state(seed=ctx.seed if first else None)
+                state = env.reset_state(seed=saver.first_seed(ctx.seed) if first else None)
                 first = False
                 success, steps = agent.run_episode(state, step, True, buffer)
                 episodes += 1
@@ -390,6 +397,9 @@ class SOLBaseline(BaselineMethod):
             if len(buffer) > 0:
                 self._update(net, optimizer, buffer, cfg, generator)
                 updates += 1
+            saver.maybe_save(net, optimizer, generator, env, curves,
+                             {"episodes": episodes, "successes": successes, "updates": updates,
+                              "option_calls": option_calls}, cfg.total_env_steps)
         curves.close(env.env_steps)
         report = {
             "env_steps": {**data.env_steps, "train": int(env.env_steps)},
@@ -398,7 +408,7 @@ class SOLBaseline(BaselineMethod):
             "learned": len(options),
             "shortcut_data": data.source, "shortcut_data_sha256": data.data_sha256,
             "train_episodes": episodes, "train_success_rate": successes / episodes if episodes else 0.0,
-            "updates": updates,
+            "updates": updates, **saver.report(),
             "option_calls": {k: {"calls": v[0], "reached": v[1]} for k, v in option_calls.items()},
         }
         meta = {"obs_dim": obs_dim, "act_dim": act_dim, "skills": [str(op) for op in system.ground_operators],

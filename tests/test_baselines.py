@@ -156,13 +156,22 @@ def test_flat_policy_on_an_env_with_other_objects_fails_with_the_reason(runs: Pa
 
 
 def _budget(config) -> int:
+    if hasattr(config, "total_env_steps"):  # sol
+        return config.total_env_steps
     return (config.sac if hasattr(config, "sac") else config.ppo).total_env_steps
 
 
-@pytest.mark.parametrize("method_name", ["ppo", "hrl", "sac_her"])
+# method -> (checkpoint interval, env steps at which the process is killed); None: a sixth and two thirds of
+# the budget. The Abstract baselines' budget depends on how many shortcuts the smoke data has (>= 1).
+RESUME_CASES = {"ppo": None, "hrl": None, "sac_her": None, "hrl_masked": None, "sol": None,
+                "abstract_subgoals": (200, 700), "abstract_her": (100, 250)}
+
+
+@pytest.mark.parametrize("method_name", sorted(RESUME_CASES))
 def test_stopped_training_resumes_from_its_checkpoint(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                       method_name: str) -> None:
     from slap_bench.baselines import sb3_utils
+    from slap_bench.baselines.abstract_goals import MultiShortcutEnv
     from slap_bench.baselines.common import TaskEnv
     from slap_bench.baselines.presets import baseline_presets
     from slap_bench.harness.envs import ENVS
@@ -171,35 +180,39 @@ def test_stopped_training_resumes_from_its_checkpoint(tmp_path: Path, monkeypatc
 
     preset = baseline_presets(method_name, "obstacle2d")["smoke"]
     budget = _budget(preset.config)
-    monkeypatch.setattr(sb3_utils, "CHECKPOINT_EVERY", budget // 6)
+    every, stop = RESUME_CASES[method_name] or (budget // 6, budget * 2 // 3)
+    monkeypatch.setattr(sb3_utils, "CHECKPOINT_EVERY", every)
     ctx = RunContext("obstacle2d", preset, ENVS["obstacle2d"].system_factory(), [0, 1], 0, tmp_path / "seed0",
                      progress=False)
     method = METHODS[method_name]
-    step = TaskEnv.step_env
+    abstract = method_name.startswith("abstract")
+    env_class, attr = (MultiShortcutEnv, "step") if abstract else (TaskEnv, "step_env")
+    step = getattr(env_class, attr)
 
-    def stop_late(self: TaskEnv, action):  # the process is killed two thirds of the way through the budget
-        if self.env_steps >= budget * 2 // 3:
+    def stop_late(self, action):  # the process is killed part of the way through the budget
+        if self.env_steps >= stop:
             raise KeyboardInterrupt
         return step(self, action)
 
-    monkeypatch.setattr(TaskEnv, "step_env", stop_late)
+    monkeypatch.setattr(env_class, attr, stop_late)
     with pytest.raises(KeyboardInterrupt):
         method.train(ctx)
     checkpoint = method.checkpoint(ctx)
     saved = checkpoint.load()
-    assert saved is not None and budget // 6 <= saved["env_steps"] <= budget * 2 // 3
+    assert saved is not None and every <= saved["env_steps"] <= stop
     assert not method.store(ctx).finished()
-    if method_name == "sac_her":  # the replay buffer travels with the checkpoint
+    if "replay_buffer" in saved or method_name.endswith("her"):  # SAC: the replay buffer travels along
         assert saved["replay_buffer"]["rows"] == saved["env_steps"] and "ent_coef" in saved["optimizers"]
-    monkeypatch.setattr(TaskEnv, "step_env", step)
+    monkeypatch.setattr(env_class, attr, step)
     report = method.train(ctx)
     assert report["resumed_from_env_steps"] == saved["env_steps"]
     assert report["resumed_from_wall_clock_s"] == round(saved["curves"]["wall_clock_s"], 2) > 0
-    assert report["env_steps"]["train"] >= budget
+    trained = report["env_steps"]["train"]
+    assert trained > stop and (abstract or trained >= budget)
     assert not checkpoint.path.exists() and method.store(ctx).finished()
     rows = (ctx.out_dir / "curves.csv").read_text().splitlines()[1:]
     steps = [int(r.split(",")[0]) for r in rows]
-    assert steps == sorted(set(steps)) and steps[-1] >= budget
+    assert steps == sorted(set(steps)) and steps[-1] >= trained
     assert int(rows[-1].split(",")[1]) > saved["episodes"]  # the episode count carries on
 
 
