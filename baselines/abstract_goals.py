@@ -48,10 +48,9 @@ from slap_bench.baselines.sac_her import sac_model, sac_policy
 from slap_bench.baselines.sb3_utils import (
     SB3PPOConfig,
     SB3SACConfig,
-    learn,
-    make_monitor,
     make_vec_env,
     ppo_model,
+    train,
     train_summary,
 )
 from slap_bench.baselines.shortcut_data import ShortcutData, shortcut_data
@@ -252,14 +251,7 @@ class AbstractSubgoalsBaseline(BaselineMethod):
         vec = make_vec_env([make] * cfg.ppo.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.ppo.log_every, ctx.preset.slap.shortcut_horizon,
                              f"{self.name} ({ctx.env_name})")
-        checkpoint = self.checkpoint(ctx)
-        monitor = make_monitor(budget, curves, checkpoint)
-        try:
-            model = ppo_model(vec, cfg.ppo, ctx.seed)
-            learn(model, budget, monitor, checkpoint)
-        finally:
-            vec.close()
-        curves.close(monitor.env_steps)
+        model, monitor = train(vec, lambda v: ppo_model(v, cfg.ppo, ctx.seed), budget, curves, self.checkpoint(ctx))
         return {"policy.pt": model.policy}, _report(data, monitor, curves), meta
 
     def rollout(self, ctx: RunContext, store: ModelStore, task_seeds: list[int], video_dir: Path | None,
@@ -339,15 +331,9 @@ class AbstractHERBaseline(BaselineMethod):
                                               meta["object_types"], ctx.preset.slap.shortcut_horizon, True)])
         curves = CurveLogger(ctx.out_dir, cfg.sac.log_every, ctx.preset.slap.shortcut_horizon,
                              f"{self.name} ({ctx.env_name})")
-        checkpoint = self.checkpoint(ctx)
-        monitor = make_monitor(budget, curves, checkpoint)
         buffer_class, buffer_kwargs = node_her_buffer(pool)
-        try:
-            model = sac_model(vec, cfg.sac, ctx.seed, buffer_class, buffer_kwargs)
-            learn(model, budget, monitor, checkpoint)
-        finally:
-            vec.close()
-        curves.close(monitor.env_steps)
+        model, monitor = train(vec, lambda v: sac_model(v, cfg.sac, ctx.seed, buffer_class, buffer_kwargs), budget,
+                               curves, self.checkpoint(ctx))
         return {"policy.pt": model.policy}, _report(data, monitor, curves), meta
 
     def rollout(self, ctx: RunContext, store: ModelStore, task_seeds: list[int], video_dir: Path | None,

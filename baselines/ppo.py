@@ -30,10 +30,9 @@ from slap_bench.baselines.common import (
 from slap_bench.baselines.sb3_utils import (
     SB3PPOConfig,
     gaussian_mean,
-    learn,
-    make_monitor,
     make_vec_env,
     ppo_model,
+    train,
     train_summary,
 )
 from slap_bench.harness.method import RunContext
@@ -75,14 +74,8 @@ class PPOBaseline(BaselineMethod):
         make = functools.partial(TaskEnv, ctx.system_factory, list(ctx.train_seeds), cfg.train_episode_steps)
         vec = make_vec_env([make] * cfg.ppo.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.ppo.log_every, system.max_episode_steps, f"{self.name} ({ctx.env_name})")
-        checkpoint = self.checkpoint(ctx)
-        monitor = make_monitor(cfg.ppo.total_env_steps, curves, checkpoint)
-        try:
-            model = ppo_model(vec, cfg.ppo, ctx.seed)
-            learn(model, cfg.ppo.total_env_steps, monitor, checkpoint)
-        finally:
-            vec.close()
-        curves.close(monitor.env_steps)
+        model, monitor = train(vec, lambda v: ppo_model(v, cfg.ppo, ctx.seed), cfg.ppo.total_env_steps, curves,
+                               self.checkpoint(ctx))
         report = train_summary(monitor, curves)
         meta = {"obs_dim": observation_dim(system), "act_dim": int(system.action_space.shape[0])}
         return {"policy.pt": model.policy}, report, meta

@@ -39,7 +39,7 @@ from slap_bench.baselines.common import (
     task_observation,
 )
 from slap_bench.baselines.ppo import mismatch_episodes, observation_dim
-from slap_bench.baselines.sb3_utils import SB3SACConfig, learn, make_monitor, make_vec_env, train_summary
+from slap_bench.baselines.sb3_utils import SB3SACConfig, make_vec_env, train, train_summary
 from slap_bench.harness.method import RunContext
 from slap_bench.planning.planner import Episode
 from slap_bench.shortcuts.mdp import scale_action
@@ -194,14 +194,8 @@ class SACHERBaseline(BaselineMethod):
         vec = make_vec_env([functools.partial(HerTaskEnv, ctx.system_factory, list(ctx.train_seeds), goal,
                                               cfg.train_episode_steps)])
         curves = CurveLogger(ctx.out_dir, cfg.sac.log_every, system.max_episode_steps, f"{self.name} ({ctx.env_name})")
-        checkpoint = self.checkpoint(ctx)
-        monitor = make_monitor(cfg.sac.total_env_steps, curves, checkpoint)
-        try:
-            model = sac_model(vec, cfg.sac, ctx.seed)
-            learn(model, cfg.sac.total_env_steps, monitor, checkpoint)
-        finally:
-            vec.close()
-        curves.close(monitor.env_steps)
+        model, monitor = train(vec, lambda v: sac_model(v, cfg.sac, ctx.seed), cfg.sac.total_env_steps, curves,
+                               self.checkpoint(ctx))
         report = train_summary(monitor, curves)
         meta = {"obs_dim": observation_dim(system), "act_dim": int(system.action_space.shape[0]),
                 "goal": goal.record()}

@@ -226,6 +226,21 @@ def learn(model: Any, budget: int, monitor: Any, checkpoint: TrainingCheckpoint 
     model.learn(total_timesteps=budget, callback=monitor, reset_num_timesteps=state is None)
 
 
+def train(vec: Any, build: Callable[[Any], Any], budget: int, curves: CurveLogger,
+          checkpoint: TrainingCheckpoint | None = None) -> tuple[Any, Any]:
+    """Build an SB3 model on ``vec`` and train it for ``budget`` real env steps (:func:`make_monitor`,
+    resuming from and saving to ``checkpoint``: :func:`learn`); closes ``vec`` and the curve. Returns the
+    model and the monitor (for :func:`train_summary`)."""
+    monitor = make_monitor(budget, curves, checkpoint)
+    try:
+        model = build(vec)
+        learn(model, budget, monitor, checkpoint)
+    finally:
+        vec.close()
+    curves.close(monitor.env_steps)
+    return model, monitor
+
+
 def train_summary(monitor: Any, curves: CurveLogger) -> dict[str, Any]:
     last = [r for r in curves.rows if r["success_rate"] == r["success_rate"]]  # not NaN
     return {
