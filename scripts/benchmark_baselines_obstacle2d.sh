@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # The learning baselines on Obstacle 2D, 3 training seeds each (the issue's protocol), certified into
-# leaderboard entries: the `paper` preset, except SOL, whose paper budget (5e7 env steps, ~45 h per seed
-# here) does not fit: it runs its `default` preset (2e6 steps, ~2 h), the largest that does.
-# Committed so far: PPO and Hierarchical RL seed 0, HRL-masked seeds 0-2.
-# Per seed on 2 CPU cores: ~47 min ppo and hrl, ~12 min hrl_masked, ~3.7 h sac_her, ~2 h sol,
-# <= 2 h abstract_subgoals, <= 4.5 h abstract_her. ppo and hrl resume a stopped run from their checkpoint.
+# leaderboard entries: the `paper` preset, except SOL, whose paper budget (5e7 env steps, ~7.5 h per seed
+# here) does not fit one run: it runs its `default` preset (2e6 steps).
+# Committed so far: PPO, Hierarchical RL and HRL-masked seeds 0-2.
+# Per seed on 2 CPU cores: ~50-60 min ppo and hrl, ~12 min hrl_masked, ~3.7 h sac_her, ~20 min sol,
+# <= 2 h abstract_subgoals, <= 4.5 h abstract_her. Every method resumes a stopped run from its checkpoint.
 # Usage: bash scripts/benchmark_baselines_obstacle2d.sh [OUT] [METHOD ...]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
