@@ -327,6 +327,44 @@ def test_a_shortcut_that_cuts_off_every_plan_falls_back_to_the_options():
     assert [e.label for e in g.without_shortcuts().edges] == ["a", "b"] and len(g.edges) == 3  # g unchanged
 
 
+def test_a_shortcut_that_cuts_off_a_node_is_searched_around_before_the_options_alone():
+    # s reaches node 1 first (cost 0) in a state from which both b and the shortcut t fail; with one
+    # expansion per node the option arrival a (cost 5) is dead. The search with twice the cap expands node 1
+    # again from a's state, where t works: the plan keeps a shortcut (6) instead of the options alone (15).
+    g = make_graph(4, [(0, 1, "a"), (1, 2, "b"), (2, 3, "c")], {3})
+    g.add_edge(Edge(0, 1, "s", lambda: None, is_shortcut=True))
+    g.add_edge(Edge(1, 3, "t", lambda: None, is_shortcut=True))
+
+    def simulate(edge, state, path, budget=None):
+        if edge.label in ("b", "t") and state == "pushed":
+            return None
+        return EdgeOutcome({"a": 5, "b": 5, "c": 5, "s": 0, "t": 1}[edge.label],
+                           "pushed" if edge.label == "s" else "ok")
+
+    assert shortest_plan(g, 0, "ok", simulate, max_expansions_per_node=1) is None
+    plan = shortest_plan_or_options(g, 0, "ok", simulate, max_expansions_per_node=1)
+    assert plan is not None and [e.label for e in plan.edges] == ["a", "t"] and plan.cost == 6
+
+
+def test_parallel_samples_of_a_shortcut_push_one_label():
+    # Two samples of shortcut s both reach node 1 before the option a, in states from which b fails. They
+    # are one way on: only the cheaper is a label, so with two expansions per node a's arrival is expanded
+    # (as two samples it would be dead, and no plan would be found).
+    g = make_graph(3, [(0, 1, "a"), (1, 2, "b")], {2})
+    g.add_edge(Edge(0, 1, "s", lambda: None, is_shortcut=True, shortcut_id="s"))
+    g.add_edge(Edge(0, 1, "s#1", lambda: None, is_shortcut=True, shortcut_id="s"))
+
+    def simulate(edge, state, path, budget=None):
+        if edge.label == "b" and state == "pushed":
+            return None
+        return EdgeOutcome({"a": 5, "b": 5, "s": 2, "s#1": 1}[edge.label], "ok" if edge.label == "a" else "pushed")
+
+    calls: list = []
+    plan = shortest_plan(g, 0, "ok", recording(simulate, calls), max_expansions_per_node=2)
+    assert plan is not None and [e.label for e in plan.edges] == ["a", "b"] and plan.cost == 10
+    assert [(label, state) for label, _, state in calls if label == "b"] == [("b", "pushed"), ("b", "ok")]
+
+
 def test_shortest_plan_no_goal_reachable_and_trivial_start():
     g = make_graph(3, [(0, 1, "a"), (1, 2, "b"), (0, 2, "c")], {2})
     assert shortest_plan(g, 0, (), fixed_costs({"a": 1, "b": None, "c": None})) is None

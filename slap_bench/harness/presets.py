@@ -175,6 +175,8 @@ def _cluttered_drawer() -> dict[str, Preset]:
                 # Pruning every source (the smoke run's single graph has ~100) at N=100, T=300 would cost
                 # millions of steps; the 12 most valuable include the start states the wiggle leaves from.
                 prune_max_sources=12,
+                shortcut_retries=7,
+                shortcut_max_steps=40,
             ),
             num_train_tasks=10,
         ),

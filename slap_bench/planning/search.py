@@ -101,9 +101,11 @@ def shortest_plan(
         expansions_at[node] = expansions_at.get(node, 0) + 1
         expansions += 1
         here = (*path, node)
-        reached: set[tuple[int, str | None]] = set()  # (target, shortcut) pairs with a successful sample
+        # (target, shortcut) -> the cheapest successful sample of that shortcut from this label
+        samples: dict[tuple[int, str | None], tuple[int, Edge, EdgeOutcome[S]]] = {}
+        pushes: list[tuple[int, Edge, EdgeOutcome[S]]] = []
         for edge in graph.forward_edges(node):
-            if edge.retry and (edge.target, edge.shortcut_id) in reached:
+            if edge.retry and (edge.target, edge.shortcut_id) in samples:
                 continue
             budget = None if best is None else best.cost - cost - 1  # steps that still beat the best path
             if budget is not None and budget < 1:
@@ -118,18 +120,28 @@ def shortest_plan(
             simulations += 1
             if outcome is None:
                 continue
-            reached.add((edge.target, edge.shortcut_id))
             edge_costs[id(edge)] = min(outcome.cost, edge_costs.get(id(edge), outcome.cost))
             total = cost + outcome.cost
+            if edge.is_shortcut:
+                key = (edge.target, edge.shortcut_id)
+                if key not in samples or total < samples[key][0]:
+                    samples[key] = (total, edge, outcome)
             if best is not None and total >= best.cost:
                 continue
             if edge.target in graph.goal_nodes:
                 best = Plan(total, [*edges, edge], [*outcomes, outcome], [*here, edge.target])
-                continue
-            bisect.insort(arrivals.setdefault(edge.target, []), total)
-            heapq.heappush(
-                queue, (total, next(tie), edge.target, here, [*edges, edge], [*outcomes, outcome], outcome.end_state)
-            )
+            elif not edge.is_shortcut:
+                pushes.append((total, edge, outcome))
+                bisect.insort(arrivals.setdefault(edge.target, []), total)
+        # Parallel samples of one shortcut are one way on, not several: only the cheapest is a new label
+        # (extra labels in the end states of the others would use up the node's expansions).
+        for total, edge, outcome in samples.values():
+            if edge.target not in graph.goal_nodes and (best is None or total < best.cost):
+                pushes.append((total, edge, outcome))
+                bisect.insort(arrivals.setdefault(edge.target, []), total)
+        for total, edge, outcome in pushes:
+            heapq.heappush(queue, (total, next(tie), edge.target, here, [*edges, edge], [*outcomes, outcome],
+                                   outcome.end_state))
     if best is not None:
         best.expansions, best.simulations, best.edge_costs = expansions, simulations, edge_costs
     return best
@@ -143,16 +155,21 @@ def shortest_plan_or_options(
     max_expansions_per_node: int | None = None,
     skip_dead_arrivals: bool = True,
 ) -> Plan[S] | None:
-    """``shortest_plan``, and if it finds nothing on a graph with shortcuts, the same search over the given
-    options alone. With a cap on expansions per node, the first path to reach a node is the one expanded
-    there; a shortcut can get there first in a low-level state from which the options fail (a blocker
-    pushed where no grasp fits) and so cut off every goal path that the options alone would have found.
-    The fallback keeps SLAP's success at least Pure Planning's."""
+    """``shortest_plan``, and if it finds nothing on a graph with shortcuts, two fallbacks. With a cap on
+    expansions per node, the first path to reach a node is the one expanded there; a shortcut can get there
+    first in a low-level state from which the options fail (a blocker pushed where no grasp fits) and so
+    cut off every goal path behind it. The first fallback searches again with twice the cap, so a second,
+    costlier arrival at each node is expanded too and the shortcuts elsewhere on the path still count; the
+    second searches the given options alone, which keeps SLAP's success at least Pure Planning's."""
     plan = shortest_plan(graph, start, start_state, simulate, max_expansions_per_node, skip_dead_arrivals)
-    if plan is None and any(e.is_shortcut for e in graph.edges):
-        plan = shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node,
-                             skip_dead_arrivals)
-    return plan
+    if plan is not None or not any(e.is_shortcut for e in graph.edges):
+        return plan
+    if max_expansions_per_node is not None:
+        plan = shortest_plan(graph, start, start_state, simulate, 2 * max_expansions_per_node, skip_dead_arrivals)
+        if plan is not None:
+            return plan
+    return shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node,
+                         skip_dead_arrivals)
 
 
 def cost_to_go(graph: PlanningGraph, edge_costs: dict[int, int]) -> tuple[dict[int, int], dict[int, Edge]]:
