@@ -63,7 +63,8 @@ def shortest_plan(
     arrival can still enable a cheaper continuation), at most ``max_expansions_per_node`` times if given.
     The search stops as soon as the cheapest open label cannot beat the best goal path found.
     An edge marked ``retry`` is skipped once an earlier edge of the same shortcut to the same node succeeded
-    from the same path (parallel samples are compared; retries only replace failures).
+    from the same path (parallel samples are compared; retries only replace failures), and the samples of
+    one shortcut to one node push a single label, the cheapest success.
 
     Once a goal path is known, an edge can only help if it ends below that path's cost: it is simulated
     with the steps left (``budget``, so that a failing edge stops there instead of running to its own
