@@ -93,6 +93,12 @@ def shortest_plan(
     edge_costs: dict[int, int] = {}
     if start in graph.goal_nodes:
         return Plan(0, [], [], [start])
+    pushes: list[tuple[int, Edge, EdgeOutcome[S]]] = []  # the labels that the current expansion makes
+
+    def push(total: int, edge: Edge, outcome: EdgeOutcome[S]) -> None:
+        pushes.append((total, edge, outcome))
+        bisect.insort(arrivals.setdefault(edge.target, []), total)
+
     while queue:
         cost, _, node, path, edges, outcomes, state = heapq.heappop(queue)
         if best is not None and cost >= best.cost:
@@ -104,7 +110,7 @@ def shortest_plan(
         here = (*path, node)
         # (target, shortcut) -> the cheapest successful sample of that shortcut from this label
         samples: dict[tuple[int, str | None], tuple[int, Edge, EdgeOutcome[S]]] = {}
-        pushes: list[tuple[int, Edge, EdgeOutcome[S]]] = []
+        pushes.clear()
         for edge in graph.forward_edges(node):
             if edge.retry and (edge.target, edge.shortcut_id) in samples:
                 continue
@@ -132,14 +138,12 @@ def shortest_plan(
             if edge.target in graph.goal_nodes:
                 best = Plan(total, [*edges, edge], [*outcomes, outcome], [*here, edge.target])
             elif not edge.is_shortcut:
-                pushes.append((total, edge, outcome))
-                bisect.insort(arrivals.setdefault(edge.target, []), total)
+                push(total, edge, outcome)
         # Parallel samples of one shortcut are one way on, not several: only the cheapest is a new label
         # (extra labels in the end states of the others would use up the node's expansions).
         for total, edge, outcome in samples.values():
             if edge.target not in graph.goal_nodes and (best is None or total < best.cost):
-                pushes.append((total, edge, outcome))
-                bisect.insort(arrivals.setdefault(edge.target, []), total)
+                push(total, edge, outcome)
         for total, edge, outcome in pushes:
             heapq.heappush(queue, (total, next(tie), edge.target, here, [*edges, edge], [*outcomes, outcome],
                                    outcome.end_state))
