@@ -1,0 +1,154 @@
+"""How often random actions, and SLAP's per-shortcut PPO, push toys into the bin with the held wiper.
+
+    python scripts/probe_sweep_exploration.py                          # task 0, 40 rollouts per noise
+    python scripts/probe_sweep_exploration.py --tasks 0 1 2 --rollouts 100 --noise iid ou
+    python scripts/probe_sweep_exploration.py --tasks 0 1 2 3 4 5 6 7 8 9 --rollouts 0 --train-toys 3
+                                                      # PPO on the 3-toy sweep, pruning bypassed
+
+Cleanup Table's sweep shortcut starts where Reach(wiper) and Grasp(wiper) leave the robot: the wiper held
+low on the -y half, every toy on the table between it and the bin. Pruning keeps a shortcut only if
+random rollouts (``t_rollout`` = 300 steps of the shared joint-delta action box, gripper command kept)
+reach its exact target abstract state at least ``k_rollout`` times in ``n_rollout``.
+
+The rollout probe runs such rollouts from that state under several kinds of random actions and prints,
+per kind, a histogram of the most toys that were in the bin at once (checked every 10 steps and at the
+end) and how many rollouts had all of them there:
+
+- ``iid``: a fresh uniform action every step (what pruning uses);
+- ``repeatK``: a uniform action held for K steps (temporally extended exploration);
+- ``ou``: an Ornstein-Uhlenbeck process (``x <- 0.9 x + 0.45 N(0, 1)``, clipped to the box).
+
+``--train-toys N`` then trains SLAP's shortcut PPO (the Cleanup ``default`` preset's settings: 300-step
+episodes, 4 envs, rollout 300, batch 100, its step budget, give-up rule and evaluation) on the shortcut from
+that state to "the first N toys in the bin, the wiper still held", from the states of all the probed tasks,
+as if pruning had kept it. One JSON line each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from slap_bench.abstractions.structs import AbstractState, GroundAtom
+from slap_bench.harness.presets import PRESETS
+from slap_bench.harness.splits import get_split
+from slap_bench.planning.planner import option_controller_factory
+from slap_bench.planning.simulation import run_controller
+from slap_bench.shortcuts.training import TrainingJob, train_shortcut
+from slap_bench.tasks.cleanup_table.system import CleanupTableSystem
+
+NOISE_KINDS = ("iid", "repeat10", "repeat25", "ou")
+
+
+def wiper_held_state(system: CleanupTableSystem, env: object, task_seed: int) -> tuple[np.ndarray, AbstractState]:
+    """Reset to a task and run the options Reach(wiper), Grasp(wiper, table); the state and its atoms."""
+    system.reset(env, task_seed)  # type: ignore[arg-type]
+    controllers = option_controller_factory(system)
+    for name in ("Reach", "Grasp"):
+        atoms = system.abstract(system.perceive(env))[0]  # type: ignore[arg-type]
+        op = next(op for op in system.ground_operators
+                  if op.name == name and "wiper" in [o.name for o in op.objects] and op.applicable(atoms))
+        if not run_controller(system, env, controllers(op)(), op.apply(atoms), 100).reached:  # type: ignore[arg-type]
+            raise RuntimeError(f"task {task_seed}: {op} did not reach its target")
+    return system.get_state(env)[0], system.abstract(system.perceive(env))[0]  # type: ignore[arg-type]
+
+
+def random_action(kind: str, t: int, previous: np.ndarray, ou: np.ndarray, rng: np.random.Generator,
+                  low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The next random action of ``kind`` and the updated OU state."""
+    if kind == "iid":
+        return rng.uniform(low, high), ou
+    if kind.startswith("repeat"):
+        return (rng.uniform(low, high) if t % int(kind[len("repeat"):]) == 0 else previous), ou
+    if kind == "ou":
+        ou = 0.9 * ou + 0.45 * rng.normal(size=low.shape)
+        return np.clip(ou, low, high), ou
+    raise ValueError(f"unknown noise {kind!r}; valid: {', '.join(NOISE_KINDS)} (repeatK for any K)")
+
+
+def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, kind: str, rollouts: int,
+                   steps: int, seed: int) -> dict[str, object]:
+    low, high = system.action_space.low, system.action_space.high
+    toys = [f"On({o.name}, bin)" for o in system.movables if o.name != "wiper"]
+    system.set_state(env, start[None])  # type: ignore[arg-type]
+    state = system.perceive(env)  # type: ignore[arg-type]
+    grip = float(state.get(state.objects_of(system.robot_type)[0], "grip")[0])
+    rng = np.random.default_rng(seed)
+    most: list[int] = []
+    started = time.perf_counter()
+    for _ in range(rollouts):
+        system.set_state(env, start[None])  # type: ignore[arg-type]
+        action, ou, best = rng.uniform(low, high), np.zeros_like(low), 0
+        for t in range(steps):
+            action, ou = random_action(kind, t, action, ou, rng, low, high)
+            sent = action.astype(np.float32)
+            sent[-1] = grip  # pruning's keep_grip: the wiper stays held
+            env.step(sent[None])  # type: ignore[attr-defined]
+            if t % 10 == 9 or t == steps - 1:
+                atoms = {str(a) for a in system.abstract(system.perceive(env))[0]}  # type: ignore[arg-type]
+                best = max(best, sum(toy in atoms for toy in toys))
+        most.append(best)
+    return {"noise": kind, "rollouts": rollouts, "steps": steps,
+            "most_toys_in_bin_histogram": np.bincount(most, minlength=len(toys) + 1).tolist(),
+            "all_toys": int(sum(m == len(toys) for m in most)), "wall_clock_s": round(time.perf_counter() - started, 1)}
+
+
+def sweep_target(system: CleanupTableSystem, source: AbstractState, n_toys: int) -> AbstractState:
+    table, bin_ = (next(o for o in system.objects if o.name == n) for n in ("table", "bin"))
+    toys = [o for o in system.movables if o.name != "wiper"][:n_toys]
+    return frozenset((source - {GroundAtom("On", (t, table)) for t in toys}) | {GroundAtom("On", (t, bin_)) for t in toys})
+
+
+def probe_training(system: CleanupTableSystem, states: Sequence[np.ndarray], source: AbstractState,
+                   n_toys: int, seed: int) -> dict[str, object]:
+    slap = PRESETS["cleanup_table"]["default"].slap
+    target = sweep_target(system, source, n_toys)
+    relevant = {a.objects[0] for a in target ^ source}
+    with tempfile.TemporaryDirectory() as out:
+        job = TrainingJob(f"sweep{n_toys}", CleanupTableSystem, target, np.stack(states),
+                          system.policy_objects(relevant), slap.shortcut_horizon, slap.keep_grip,
+                          system.action_space.shape[0] - 1, True, slap.ppo, seed, out)
+        result = train_shortcut(job)
+    return {"toys_in_target": n_toys, "env_steps": result.env_steps, "stopped": result.stopped,
+            "train_success": result.train_success, "eval_success": result.eval_success,
+            "wall_clock_s": round(result.wall_clock_s, 1)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--tasks", nargs="+", type=int, default=[0], help="train-split task seeds")
+    parser.add_argument("--rollouts", type=int, default=40, help="random rollouts per task and noise kind")
+    parser.add_argument("--steps", type=int, default=300, help="steps per rollout (pruning's t_rollout)")
+    parser.add_argument("--noise", nargs="+", default=list(NOISE_KINDS), help=f"kinds of random actions: {NOISE_KINDS}")
+    parser.add_argument("--train-toys", type=int, default=0, help="also train PPO on the N-toy sweep (0: no)")
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    train = set(get_split("cleanup_table", "train").task_seeds)
+    if bad := [t for t in args.tasks if t not in train]:
+        parser.error(f"tasks {bad} are not in the train split (seeds {min(train)}..{max(train)})")
+    for kind in args.noise:
+        if kind not in ("iid", "ou") and not (kind.startswith("repeat") and kind[len("repeat"):].isdigit()):
+            parser.error(f"unknown noise {kind!r}; valid: {', '.join(NOISE_KINDS)} (repeatK for any K)")
+    system = CleanupTableSystem()
+    env = system.make_env(1)
+    states, sources = [], []
+    for task in args.tasks:
+        state, atoms = wiper_held_state(system, env, task)
+        states.append(state)
+        sources.append(atoms)
+        for kind in args.noise if args.rollouts > 0 else ():
+            print(json.dumps({"task": task, **probe_rollouts(system, env, state, kind, args.rollouts, args.steps,
+                                                             args.seed)}), flush=True)
+    if args.train_toys:
+        if any(s != sources[0] for s in sources):
+            raise SystemExit("the probed tasks' wiper-held abstract states differ; train on one task at a time")
+        print(json.dumps(probe_training(system, states, sources[0], args.train_toys, 0)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
