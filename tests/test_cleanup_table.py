@@ -357,3 +357,42 @@ def test_sweeping_with_the_held_wiper_is_possible(
         cleanup_env.step(ArmSkill._move(now, now.tcp, None, -1.0)[None])
     atoms = cleanup.abstract(cleanup.perceive(cleanup_env))[0]
     assert {a("On", o, BIN) for o in (DUCK, DINO, ROBOT_TOY)} | {a("Holding", ROBOT, WIPER)} <= atoms
+
+
+def test_sweep_exploration_probe() -> None:
+    """``scripts/probe_sweep_exploration.py`` (the README's evidence that random rollouts do not find the full
+    sweep): one JSON line per noise kind whose histogram counts every rollout; bad noise kinds and tasks
+    outside the train split fail with the valid choices."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "probe_sweep_exploration.py"
+    out = subprocess.run([sys.executable, str(script), "--rollouts", "2", "--steps", "12", "--noise", "iid", "repeat5"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    rows = [json.loads(line) for line in out.stdout.splitlines()]
+    assert [r["noise"] for r in rows] == ["iid", "repeat5"]
+    for row in rows:
+        assert row["task"] == 0 and len(row["most_toys_in_bin_histogram"]) == 4
+        assert sum(row["most_toys_in_bin_histogram"]) == 2 and 0 <= row["all_toys"] <= 2
+    bad = subprocess.run([sys.executable, str(script), "--noise", "pink"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "'pink'" in bad.stderr and "repeat10" in bad.stderr
+    bad = subprocess.run([sys.executable, str(script), "--tasks", "10000"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "10000" in bad.stderr and "train split" in bad.stderr
+
+
+def test_sweep_target_moves_only_the_toys_into_the_bin(cleanup: CleanupTableSystem) -> None:
+    """The probe's shortcut target: the first N toys' On(table) replaced by On(bin), everything else kept."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "probe_sweep_exploration.py"
+    spec = importlib.util.spec_from_file_location("probe_sweep_exploration", path)
+    probe = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    spec.loader.exec_module(probe)  # type: ignore[union-attr]
+    source = frozenset({a("Holding", ROBOT, WIPER), *(a("On", o, TABLE) for o in (DUCK, DINO, ROBOT_TOY))})
+    target = probe.sweep_target(cleanup, source, 2)
+    assert source - target == {a("On", DUCK, TABLE), a("On", DINO, TABLE)}
+    assert target - source == {a("On", DUCK, BIN), a("On", DINO, BIN)}
