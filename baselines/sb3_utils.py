@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from slap_bench.baselines.common import CurveLogger, TrainingCheckpoint
+from slap_bench.shortcuts.mdp import gaussian_mean_std
 
 
 @dataclass(frozen=True)
@@ -255,6 +256,4 @@ def train_summary(monitor: Any, curves: CurveLogger) -> dict[str, Any]:
 
 def gaussian_mean(policy: Any, obs: np.ndarray) -> np.ndarray:
     """Deterministic action of an SB3 actor-critic (the Gaussian mean), unclipped, float64."""
-    with torch.no_grad():
-        dist = policy.get_distribution(torch.as_tensor(obs[None], dtype=torch.float32)).distribution
-        return dist.mean[0].numpy().astype(np.float64)
+    return gaussian_mean_std(policy, obs)[0].astype(np.float64)

@@ -403,3 +403,24 @@ def test_trained_within_is_the_value_ordered_prefix_that_fits(tmp_path):
     assert trained_within(manifest, 405) == {"b", "a"}
     assert trained_within(manifest, 459) == {"b", "a", "d"}
     assert trained_within(manifest, 460) == {"a", "b", "c", "d"}
+
+
+def test_gaussian_mean_std_matches_sb3_distribution_bit_for_bit() -> None:
+    """The direct actor pass that planning uses gives exactly SB3's ``get_distribution`` mean and std (so
+    plans, and their recorded actions, do not depend on which one ran), for a trained-looking policy with
+    non-trivial weights and log-std."""
+    from slap_bench.shortcuts.mdp import gaussian_mean_std
+    from slap_bench.shortcuts.training import build_policy
+
+    torch.manual_seed(3)
+    policy = build_policy(7, 3, (64, 64))
+    with torch.no_grad():
+        for param in policy.parameters():
+            param.add_(0.5 * torch.randn_like(param))
+    for obs in np.random.default_rng(0).normal(size=(5, 7)).astype(np.float32):
+        mean, std = gaussian_mean_std(policy, obs)
+        with torch.no_grad():
+            dist = policy.get_distribution(torch.as_tensor(obs[None])).distribution
+        assert mean.dtype == np.float32 and mean.shape == (3,) and std.shape == (3,)
+        assert np.array_equal(mean, dist.mean[0].numpy()) and np.array_equal(std, dist.stddev[0].numpy())
+        assert not np.allclose(std, 1.0)  # the log-std was perturbed: a constant std would not test it

@@ -101,15 +101,33 @@ def grip_command(system: System, state: ObjectCentricState) -> float:
     return 0.0
 
 
+def gaussian_mean_std(policy: Any, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and standard deviation ``(act_dim,)`` float32 of an SB3 Gaussian policy at one observation.
+
+    For an SB3 ``ActorCriticPolicy`` this runs the actor network directly: the same float32 operations as
+    ``get_distribution`` (so bit-identical results) without building a ``torch.distributions.Normal``,
+    which costs about as much as the network itself (measured ~0.37 vs ~0.20 ms per call, 64-64 MLP). Other
+    objects only need ``get_distribution`` (the tests' stand-ins)."""
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    with torch.no_grad():
+        x = torch.as_tensor(obs[None], dtype=torch.float32)
+        if isinstance(policy, ActorCriticPolicy) and hasattr(policy, "log_std"):
+            features = policy.extract_features(x, policy.pi_features_extractor)
+            mean = policy.action_net(policy.mlp_extractor.forward_actor(features))[0]
+            return mean.numpy(), torch.exp(policy.log_std).numpy()
+        dist = policy.get_distribution(x).distribution
+        return dist.mean[0].numpy(), dist.stddev[0].numpy()
+
+
 def policy_action(policy: Any, obs: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
     """Normalized action of an SB3 Gaussian policy: the mean, or (with ``rng``) a sample drawn from our
     own seeded generator, so that simulating an edge and executing it draw the same actions."""
-    with torch.no_grad():
-        dist = policy.get_distribution(torch.as_tensor(obs[None], dtype=torch.float32)).distribution
-        mean = dist.mean[0].numpy().astype(np.float64)
-        if rng is None:
-            return mean
-        return mean + dist.stddev[0].numpy() * rng.standard_normal(mean.shape)
+    mean, std = gaussian_mean_std(policy, obs)
+    mean = mean.astype(np.float64)
+    if rng is None:
+        return mean
+    return mean + std * rng.standard_normal(mean.shape)
 
 
 def state_seed(obs: np.ndarray) -> int:
