@@ -107,12 +107,13 @@ def gaussian_mean_std(policy: Any, obs: np.ndarray) -> tuple[np.ndarray, np.ndar
     For an SB3 ``ActorCriticPolicy`` this runs the actor network directly: the same float32 operations as
     ``get_distribution`` (so bit-identical results) without building a ``torch.distributions.Normal``,
     which costs about as much as the network itself (measured ~0.37 vs ~0.20 ms per call, 64-64 MLP). Other
-    objects only need ``get_distribution`` (the tests' stand-ins)."""
+    policies (gSDE, the tests' stand-ins) go through ``get_distribution``."""
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     with torch.no_grad():
         x = torch.as_tensor(obs[None], dtype=torch.float32)
-        if isinstance(policy, ActorCriticPolicy) and hasattr(policy, "log_std"):
+        if isinstance(policy, ActorCriticPolicy) and isinstance(policy.action_dist, DiagGaussianDistribution):
             features = policy.extract_features(x, policy.pi_features_extractor)
             mean = policy.action_net(policy.mlp_extractor.forward_actor(features))[0]
             return mean.numpy(), torch.exp(policy.log_std).numpy()
