@@ -39,6 +39,7 @@ from slap_bench.harness.presets import PRESETS
 from slap_bench.harness.splits import get_split
 from slap_bench.planning.planner import option_controller_factory
 from slap_bench.planning.simulation import run_controller
+from slap_bench.shortcuts.mdp import grip_command
 from slap_bench.shortcuts.training import TrainingJob, train_shortcut
 from slap_bench.tasks.cleanup_table.system import CleanupTableSystem
 
@@ -74,10 +75,10 @@ def random_action(kind: str, t: int, previous: np.ndarray, ou: np.ndarray, rng: 
 def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, kind: str, rollouts: int,
                    steps: int, seed: int) -> dict[str, object]:
     low, high = system.action_space.low, system.action_space.high
-    toys = [f"On({o.name}, bin)" for o in system.movables if o.name != "wiper"]
+    bin_ = next(o for o in system.objects if o.name == "bin")
+    in_bin = [system.atom_table.index[GroundAtom("On", (o, bin_))] for o in system.movables if o.name != "wiper"]
     system.set_state(env, start[None])  # type: ignore[arg-type]
-    state = system.perceive(env)  # type: ignore[arg-type]
-    grip = float(state.get(state.objects_of(system.robot_type)[0], "grip")[0])
+    grip = grip_command(system, system.perceive(env))  # type: ignore[arg-type]
     rng = np.random.default_rng(seed)
     most: list[int] = []
     started = time.perf_counter()
@@ -90,12 +91,12 @@ def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, k
             sent[-1] = grip  # pruning's keep_grip: the wiper stays held
             env.step(sent[None])  # type: ignore[attr-defined]
             if t % 10 == 9 or t == steps - 1:
-                atoms = {str(a) for a in system.abstract(system.perceive(env))[0]}  # type: ignore[arg-type]
-                best = max(best, sum(toy in atoms for toy in toys))
+                mask = system.atom_masks(system.perceive(env))[0]  # type: ignore[arg-type]
+                best = max(best, int(mask[in_bin].sum()))
         most.append(best)
     return {"noise": kind, "rollouts": rollouts, "steps": steps,
-            "most_toys_in_bin_histogram": np.bincount(most, minlength=len(toys) + 1).tolist(),
-            "all_toys": int(sum(m == len(toys) for m in most)), "wall_clock_s": round(time.perf_counter() - started, 1)}
+            "most_toys_in_bin_histogram": np.bincount(most, minlength=len(in_bin) + 1).tolist(),
+            "all_toys": int(sum(m == len(in_bin) for m in most)), "wall_clock_s": round(time.perf_counter() - started, 1)}
 
 
 def sweep_target(system: CleanupTableSystem, source: AbstractState, n_toys: int) -> AbstractState:
