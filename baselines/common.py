@@ -363,6 +363,28 @@ class TrainingCheckpoint:
         self.path.unlink(missing_ok=True)
 
 
+class SaveSchedule:
+    """When a periodic training checkpoint is due: at the first check at or past each multiple of ``every``
+    env steps, never at or past the budget (the finished model is saved then instead). Shared by the SB3
+    callback (:func:`slap_bench.baselines.sb3_utils.make_monitor`) and :class:`LoopCheckpoint`."""
+
+    def __init__(self, every: int) -> None:
+        self.every = max(1, int(every))
+        self._next = self.every
+
+    def due(self, env_steps: int, budget: int) -> bool:
+        """True (and the next save moves on) when a checkpoint should be written now."""
+        if env_steps < self._next or env_steps >= budget:
+            return False
+        self.skip_to(env_steps)
+        return True
+
+    def skip_to(self, env_steps: int) -> None:
+        """Moves the next save past ``env_steps`` (after a save, or a resume from that many steps)."""
+        while self._next <= env_steps:
+            self._next += self.every
+
+
 class LoopCheckpoint:
     """Periodic checkpoints of a hand-written PPO loop (``hrl_masked``, ``sol``), in a
     :class:`TrainingCheckpoint`: at an update boundary every ``every`` env steps, the network, its optimizer,
@@ -371,10 +393,9 @@ class LoopCheckpoint:
 
     def __init__(self, checkpoint: TrainingCheckpoint, every: int) -> None:
         self.checkpoint = checkpoint
-        self.every = max(1, int(every))
+        self.schedule = SaveSchedule(every)
         self.resumed_from = 0
         self.resumed_wall_clock_s = 0.0
-        self._next = self.every
 
     def resume(self, net: torch.nn.Module, optimizer: torch.optim.Optimizer, generator: torch.Generator, env: Any,
                curves: CurveLogger) -> dict[str, Any] | None:
@@ -389,7 +410,7 @@ class LoopCheckpoint:
         env.env_steps = self.resumed_from = int(state["env_steps"])
         curves.restore(state["curves"])
         self.resumed_wall_clock_s = float(state["curves"]["wall_clock_s"])
-        self._advance(env.env_steps)
+        self.schedule.skip_to(env.env_steps)
         return state["counters"]
 
     def first_seed(self, seed: int) -> int:
@@ -401,9 +422,8 @@ class LoopCheckpoint:
 
     def maybe_save(self, net: torch.nn.Module, optimizer: torch.optim.Optimizer, generator: torch.Generator, env: Any,
                    curves: CurveLogger, counters: dict[str, Any], budget: int) -> None:
-        if env.env_steps < self._next or env.env_steps >= budget:
+        if not self.schedule.due(env.env_steps, budget):
             return
-        self._advance(env.env_steps)
         self.checkpoint.save({
             "env_steps": int(env.env_steps), "episodes": int(counters.get("episodes", 0)), "counters": counters,
             "net": net.state_dict(), "optimizer": optimizer.state_dict(), "generator": generator.get_state(),
@@ -413,10 +433,6 @@ class LoopCheckpoint:
     def report(self) -> dict[str, Any]:
         return {"resumed_from_env_steps": self.resumed_from,
                 "resumed_from_wall_clock_s": round(self.resumed_wall_clock_s, 2)}
-
-    def _advance(self, env_steps: int) -> None:
-        while self._next <= env_steps:
-            self._next += self.every
 
 
 # ---- learning curves --------------------------------------------------------------------------------

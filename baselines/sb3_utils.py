@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from slap_bench.baselines.common import CurveLogger, TrainingCheckpoint
+from slap_bench.baselines.common import CurveLogger, SaveSchedule, TrainingCheckpoint
 from slap_bench.shortcuts.mdp import gaussian_mean_std
 
 
@@ -99,7 +99,7 @@ def make_monitor(budget: int, curves: CurveLogger, checkpoint: TrainingCheckpoin
             self.successes = 0
             self.resumed_from = 0
             self.resumed_wall_clock_s = 0.0  # training wall clock of the stopped run, at its checkpoint
-            self._next_save = every
+            self.schedule = SaveSchedule(every)
 
         def _on_step(self) -> bool:
             for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
@@ -114,10 +114,8 @@ def make_monitor(budget: int, curves: CurveLogger, checkpoint: TrainingCheckpoin
 
         def _on_rollout_start(self) -> None:
             # between a policy update and the next rollout, where the policy, its optimizer and the counters agree
-            if checkpoint is None or self.env_steps < self._next_save or self.env_steps >= budget:
+            if checkpoint is None or not self.schedule.due(self.env_steps, budget):
                 return
-            while self._next_save <= self.env_steps:
-                self._next_save += every
             checkpoint.save({
                 "env_steps": self.env_steps, "episodes": self.episodes, "successes": self.successes,
                 **model_state(self.model), "curves": curves.state(),
@@ -127,8 +125,7 @@ def make_monitor(budget: int, curves: CurveLogger, checkpoint: TrainingCheckpoin
             restore_model_state(model, state)
             self.env_steps = self.resumed_from = int(state["env_steps"])
             self.episodes, self.successes = int(state["episodes"]), int(state["successes"])
-            while self._next_save <= self.env_steps:
-                self._next_save += every
+            self.schedule.skip_to(self.env_steps)
             curves.restore(state["curves"])
             self.resumed_wall_clock_s = float(state["curves"]["wall_clock_s"])
 

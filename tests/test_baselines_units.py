@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from slap_bench.baselines.abstract_goals import abstract_goal_reward
-from slap_bench.baselines.common import CurveLogger, EpisodeRunner, ModelStore, hold_action
+from slap_bench.baselines.common import CurveLogger, EpisodeRunner, ModelStore, SaveSchedule, hold_action
 from slap_bench.baselines.hierarchy import decode_hrl_action, feasible_mask, noop_label, run_skill
 from slap_bench.baselines.hrl import LOW_LEVEL, HRLEnv, HybridActorCritic, decision_mask
 from slap_bench.baselines.sac_her import GoalSpec, HerTaskEnv, goal_reward
@@ -303,3 +303,14 @@ def test_curve_logger_rows_csv_and_png(tmp_path: Path) -> None:
         (120, 2, 0.5, 30.0), (150, 3, 1.0, 20.0)]
     assert (tmp_path / "curves.csv").read_text().splitlines()[1].startswith("120,2,0.5,30.0,")
     assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_save_schedule_is_due_once_per_interval_and_never_at_the_budget() -> None:
+    schedule = SaveSchedule(100)
+    checks = [0, 64, 128, 192, 256, 320, 384, 448, 512]  # rollouts of 64 env steps
+    assert [s for s in checks if schedule.due(s, budget=500)] == [128, 256, 320, 448]
+    assert not schedule.due(512, budget=500)  # the finished model is saved instead
+    resumed = SaveSchedule(100)
+    resumed.skip_to(256)  # a run resumed from its checkpoint at 256 saves next at 300 or later
+    assert not resumed.due(299, budget=10**6) and resumed.due(300, budget=10**6)
+    assert SaveSchedule(0).due(1, budget=2)  # an interval below 1 saves at every check
