@@ -2,6 +2,7 @@
 
     python scripts/probe_sweep_exploration.py                          # task 0, 40 rollouts per noise
     python scripts/probe_sweep_exploration.py --tasks 0 1 2 --rollouts 100 --noise iid ou
+    python scripts/probe_sweep_exploration.py --noise planar_ou planar_repeat100          # tool-plane noise
     python scripts/probe_sweep_exploration.py --tasks 0 1 2 3 4 5 6 7 8 9 --rollouts 0 --train-toys 3
                                                       # PPO on the 3-toy sweep, pruning bypassed
 
@@ -16,7 +17,12 @@ end) and how many rollouts had all of them there:
 
 - ``iid``: a fresh uniform action every step (what pruning uses);
 - ``repeatK``: a uniform action held for K steps (temporally extended exploration);
-- ``ou``: an Ornstein-Uhlenbeck process (``x <- 0.9 x + 0.45 N(0, 1)``, clipped to the box).
+- ``ou``: an Ornstein-Uhlenbeck process (``x <- 0.9 x + 0.45 N(0, 1)``, clipped to the box);
+- ``planar_<kind>`` (``planar_iid``, ``planar_repeat50``, ...): the same processes, but in the horizontal plane of the tool instead of
+  joint space: a TCP displacement of at most ``PLANAR_STEP`` m per step in x and y, with the height and yaw of
+  the start state held, turned into a joint-delta action of the shared box by the skills' IK step
+  (``ArmSkill._move``). This asks whether an end-effector action space for shortcut policies would let random
+  exploration find the sweep.
 
 ``--train-toys N`` then trains SLAP's shortcut PPO (the Cleanup ``default`` preset's settings: 300-step
 episodes, 4 envs, rollout 300, batch 100, its step budget, give-up rule and evaluation) on the shortcut from
@@ -41,9 +47,11 @@ from slap_bench.planning.planner import option_controller_factory
 from slap_bench.planning.simulation import run_controller
 from slap_bench.shortcuts.mdp import grip_command
 from slap_bench.shortcuts.training import TrainingJob, train_shortcut
-from slap_bench.tasks.cleanup_table.system import CleanupTableSystem
+from slap_bench.tasks.cleanup_table.system import CleanupTableSystem, _CleanupScene
+from slap_bench.tasks.obstacle_tower.system import ArmSkill
 
-NOISE_KINDS = ("iid", "repeat10", "repeat25", "ou")
+NOISE_KINDS = ("iid", "repeat10", "repeat25", "ou", "planar_iid", "planar_ou")
+PLANAR_STEP = 0.02  # m per step and axis (half the skills' free-motion speed)
 
 
 def wiper_held_state(system: CleanupTableSystem, env: object, task_seed: int) -> tuple[np.ndarray, AbstractState]:
@@ -72,6 +80,15 @@ def random_action(kind: str, t: int, previous: np.ndarray, ou: np.ndarray, rng: 
     raise ValueError(f"unknown noise {kind!r}; valid: {', '.join(NOISE_KINDS)} (repeatK for any K)")
 
 
+def planar_action(state: object, unit_xy: np.ndarray, height: float, grip: float) -> np.ndarray:
+    """Joint-delta action moving the commanded TCP by ``unit_xy * PLANAR_STEP`` (unit_xy in [-1, 1]^2) at
+    ``height`` (world z), the tool yaw kept; the gripper command ``grip``."""
+    sc = _CleanupScene(state)  # type: ignore[arg-type]
+    ref = sc.ref[2]
+    goal = np.array([ref[0] + PLANAR_STEP * unit_xy[0], ref[1] + PLANAR_STEP * unit_xy[1], height])
+    return ArmSkill._move(sc, goal, None, grip)
+
+
 def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, kind: str, rollouts: int,
                    steps: int, seed: int) -> dict[str, object]:
     low, high = system.action_space.low, system.action_space.high
@@ -79,6 +96,10 @@ def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, k
     in_bin = [system.atom_table.index[GroundAtom("On", (o, bin_))] for o in system.movables if o.name != "wiper"]
     system.set_state(env, start[None])  # type: ignore[arg-type]
     grip = grip_command(system, system.perceive(env))  # type: ignore[arg-type]
+    height = float(_CleanupScene(system.perceive(env)).ref[2][2])  # type: ignore[arg-type]
+    planar = kind.startswith("planar_")
+    if planar:
+        low, high = -np.ones(2), np.ones(2)
     rng = np.random.default_rng(seed)
     most: list[int] = []
     started = time.perf_counter()
@@ -86,9 +107,12 @@ def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, k
         system.set_state(env, start[None])  # type: ignore[arg-type]
         action, ou, best = rng.uniform(low, high), np.zeros_like(low), 0
         for t in range(steps):
-            action, ou = random_action(kind, t, action, ou, rng, low, high)
-            sent = action.astype(np.float32)
-            sent[-1] = grip  # pruning's keep_grip: the wiper stays held
+            action, ou = random_action(kind.removeprefix("planar_"), t, action, ou, rng, low, high)
+            if planar:
+                sent = planar_action(system.perceive(env), action, height, grip)  # type: ignore[arg-type]
+            else:
+                sent = action.astype(np.float32)
+                sent[-1] = grip  # pruning's keep_grip: the wiper stays held
             env.step(sent[None])  # type: ignore[attr-defined]
             if t % 10 == 9 or t == steps - 1:
                 mask = system.atom_masks(system.perceive(env))[0]  # type: ignore[arg-type]
@@ -133,8 +157,9 @@ def main() -> None:
     if bad := [t for t in args.tasks if t not in train]:
         parser.error(f"tasks {bad} are not in the train split (seeds {min(train)}..{max(train)})")
     for kind in args.noise:
-        if kind not in ("iid", "ou") and not (kind.startswith("repeat") and kind[len("repeat"):].isdigit()):
-            parser.error(f"unknown noise {kind!r}; valid: {', '.join(NOISE_KINDS)} (repeatK for any K)")
+        base = kind.removeprefix("planar_")
+        if base not in ("iid", "ou") and not (base.startswith("repeat") and base[len("repeat"):].isdigit()):
+            parser.error(f"unknown noise {kind!r}; valid: {', '.join(NOISE_KINDS)} (repeatK for any K, planar_ before any)")
     system = CleanupTableSystem()
     env = system.make_env(1)
     states, sources = [], []

@@ -369,16 +369,18 @@ def test_sweep_exploration_probe() -> None:
     from pathlib import Path
 
     script = Path(__file__).resolve().parents[1] / "scripts" / "probe_sweep_exploration.py"
-    out = subprocess.run([sys.executable, str(script), "--rollouts", "2", "--steps", "12", "--noise", "iid", "repeat5"],
-                         capture_output=True, text=True, timeout=300)
+    out = subprocess.run([sys.executable, str(script), "--rollouts", "2", "--steps", "12", "--noise", "iid", "repeat5",
+                          "planar_repeat5"], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     rows = [json.loads(line) for line in out.stdout.splitlines()]
-    assert [r["noise"] for r in rows] == ["iid", "repeat5"]
+    assert [r["noise"] for r in rows] == ["iid", "repeat5", "planar_repeat5"]
     for row in rows:
         assert row["task"] == 0 and len(row["most_toys_in_bin_histogram"]) == 4
         assert sum(row["most_toys_in_bin_histogram"]) == 2 and 0 <= row["all_toys"] <= 2
-    bad = subprocess.run([sys.executable, str(script), "--noise", "pink"], capture_output=True, text=True, timeout=300)
-    assert bad.returncode != 0 and "'pink'" in bad.stderr and "repeat10" in bad.stderr
+    for noise in ("pink", "planar_pink"):
+        bad = subprocess.run([sys.executable, str(script), "--noise", noise], capture_output=True, text=True,
+                             timeout=300)
+        assert bad.returncode != 0 and f"'{noise}'" in bad.stderr and "repeat10" in bad.stderr
     bad = subprocess.run([sys.executable, str(script), "--tasks", "10000"], capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0 and "10000" in bad.stderr and "train split" in bad.stderr
 
