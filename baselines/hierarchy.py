@@ -44,6 +44,20 @@ def feasible_mask(system: System, atoms: frozenset) -> np.ndarray:
     return np.array([op.applicable(atoms) for op in system.ground_operators], dtype=bool)
 
 
+def static_predicates(system: System) -> frozenset[str]:
+    """Predicates that no grounded operator adds or deletes: their atoms are the same in every state."""
+    changed = {a.predicate for op in system.ground_operators for a in (*op.add_effects, *op.delete_effects)}
+    return frozenset({a.predicate for op in system.ground_operators for a in op.preconditions} - changed)
+
+
+def statically_possible(system: System, atoms: frozenset) -> tuple[GroundOperator, ...]:
+    """The grounded skills whose static preconditions hold in ``atoms`` (any state of the task): the others
+    can never run (Pick with a table as the object, a Place onto the robot). Order is kept."""
+    static = static_predicates(system)
+    return tuple(op for op in system.ground_operators
+                 if all(a in atoms for a in op.preconditions if a.predicate in static))
+
+
 def run_skill(system: System, op: GroundOperator, state: ObjectCentricState, step: StepFn, cap: int,
               noop_keeps_grip: bool = False) -> SkillOutcome:
     """Execute the skill of ``op`` from ``state`` (see the module docstring); ``noop_keeps_grip``: the no-op

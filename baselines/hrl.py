@@ -3,7 +3,9 @@
 
 ``hrl`` (SB3 PPO, as in the paper and the authors' ``HierarchicalWrapper``): the action is the low-level
 action (``[-1, 1]^d``) followed by one activation in ``[0, 1]`` per grounded skill
-(``system.ground_operators``, the full typed product). If the largest activation exceeds 0.5 the arg-max
+(``system.ground_operators``, the full typed product; with ``HRLConfig.skills = "static"`` only the
+groundings whose static preconditions can hold, :func:`~slap_bench.baselines.hierarchy.statically_possible`).
+If the largest activation exceeds 0.5 the arg-max
 skill runs to completion (:func:`~slap_bench.baselines.hierarchy.run_skill`: until its operator's target
 atoms, at most ``skill_max_steps`` steps; a skill whose preconditions fail is a one-step no-op), else the
 low-level action is applied for one step. Reward −1 per env step the decision took; the episode ends at
@@ -44,7 +46,7 @@ from slap_bench.baselines.common import (
     seed_everything,
     task_observation,
 )
-from slap_bench.baselines.hierarchy import decode_hrl_action, feasible_mask, run_skill
+from slap_bench.baselines.hierarchy import decode_hrl_action, feasible_mask, run_skill, statically_possible
 from slap_bench.baselines.ppo import load_actor_critic, mismatch_episodes, observation_dim
 from slap_bench.baselines.sb3_utils import (
     SB3PPOConfig,
@@ -78,6 +80,9 @@ def eval_step_fn(runner: EpisodeRunner):
 
 
 # ---- hrl: the paper's version -----------------------------------------------------------------------
+HRL_SKILL_SETS = ("all", "static")
+
+
 @dataclass(frozen=True)
 class HRLConfig:
     ppo: SB3PPOConfig
@@ -86,16 +91,23 @@ class HRLConfig:
     train_episode_steps: int | None = None
     # an infeasible skill's no-op keeps the grip (envs with an absolute gripper command; hierarchy.run_skill)
     noop_keeps_grip: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
+    # which grounded skills get an activation: "all" (the paper's full typed product) or "static" (those
+    # whose static preconditions can hold; for domains whose full product is too large for PPO, see presets)
+    skills: str = field(default="all", metadata=OMIT_IF_DEFAULT)
+
+    def __post_init__(self) -> None:
+        if self.skills not in HRL_SKILL_SETS:
+            raise ValueError(f"HRLConfig.skills must be one of {HRL_SKILL_SETS}, got {self.skills!r}")
 
 
 class HRLEnv(TaskEnv):
     """The full task with the paper's augmented action (see the module docstring)."""
 
     def __init__(self, system_factory: Any, task_seeds: list[int], skill_max_steps: int, threshold: float = 0.5,
-                 max_steps: int | None = None, noop_keeps_grip: bool = False):
+                 max_steps: int | None = None, noop_keeps_grip: bool = False, skills: str = "all"):
         super().__init__(system_factory, task_seeds, max_steps)
         self.noop_keeps_grip = noop_keeps_grip
-        self.ops = self.system.ground_operators
+        self.ops = hrl_skills(self.system, skills, self.task_seeds[0], self.env)
         self.low_dim = self.system.action_space.shape[0]
         self.skill_max_steps = skill_max_steps
         self.threshold = threshold
@@ -123,6 +135,24 @@ class HRLEnv(TaskEnv):
         return task_observation(self.state, self.objects), -float(steps), success, truncated, info
 
 
+def hrl_skills(system: Any, skills: str, task_seed: int, env: Any = None) -> tuple:
+    """The grounded skills that get an activation (``HRLConfig.skills``). "static" reads the static atoms
+    from task ``task_seed`` (the same in every task of an env: which objects are movable, which is the
+    target), in ``env`` or, if None, in an env of its own."""
+    if skills == "all":
+        return system.ground_operators
+    if skills != "static":
+        raise ValueError(f"skills must be one of {HRL_SKILL_SETS}, got {skills!r}")
+    own = env is None
+    env = system.make_env(1) if own else env
+    try:
+        system.reset(env, task_seed)
+        return statically_possible(system, system.abstract(system.perceive(env))[0])
+    finally:
+        if own:
+            env.close()
+
+
 def hrl_action_space(low_dim: int, n_skills: int) -> gym.spaces.Box:
     low = np.concatenate([-np.ones(low_dim), np.zeros(n_skills)]).astype(np.float32)
     return gym.spaces.Box(low, np.ones(low_dim + n_skills, dtype=np.float32), dtype=np.float32)
@@ -138,14 +168,15 @@ class HRLBaseline(BaselineMethod):
         seed_everything(ctx.seed)
         system = ctx.system_factory()
         make = functools.partial(HRLEnv, ctx.system_factory, list(ctx.train_seeds), cfg.skill_max_steps,
-                                 cfg.threshold, cfg.train_episode_steps, cfg.noop_keeps_grip)
+                                 cfg.threshold, cfg.train_episode_steps, cfg.noop_keeps_grip, cfg.skills)
+        skills = hrl_skills(system, cfg.skills, ctx.train_seeds[0])  # what every env of the vector uses
         vec = make_vec_env([make] * cfg.ppo.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.ppo.log_every, system.max_episode_steps, f"{self.name} ({ctx.env_name})")
         model, monitor = train(vec, lambda v: ppo_model(v, cfg.ppo, ctx.seed), cfg.ppo.total_env_steps, curves,
                                self.checkpoint(ctx))
         report = train_summary(monitor, curves)
         meta = {"obs_dim": observation_dim(system), "low_dim": int(system.action_space.shape[0]),
-                "skills": [str(op) for op in system.ground_operators]}
+                "skills": [str(op) for op in skills]}
         return {"policy.pt": model.policy}, report, meta
 
     def rollout(self, ctx: RunContext, store: ModelStore, task_seeds: list[int], video_dir: Path | None,
@@ -153,10 +184,12 @@ class HRLBaseline(BaselineMethod):
         cfg: HRLConfig = self.config(ctx)
         meta = store.manifest["meta"]
         system = ctx.eval_system()
-        ops = system.ground_operators
-        if observation_dim(system) != meta["obs_dim"] or [str(o) for o in ops] != meta["skills"]:
+        by_name = {str(op): op for op in system.ground_operators}
+        if observation_dim(system) != meta["obs_dim"] or any(s not in by_name for s in meta["skills"]) or (
+                cfg.skills == "all" and list(by_name) != meta["skills"]):
             return mismatch_episodes(task_seeds, system.max_episode_steps,
                                      "the eval env's objects (observation or grounded skills) differ from training")
+        ops = [by_name[s] for s in meta["skills"]]  # the policy's activations, in training's order
         low_dim = meta["low_dim"]
         policy = load_actor_critic(store, "policy.pt", meta["obs_dim"], low_dim + len(ops), cfg.ppo.net_arch)
         space = hrl_action_space(low_dim, len(ops))

@@ -154,6 +154,15 @@ MEASURED_STEPS_PER_S: dict[str, dict[str, tuple[float, str]]] = {
 }
 
 
+# Hierarchical RL's skill activations per env (HRLConfig.skills). The paper's HRL has one per grounded skill of
+# the full typed product; the Drawer's 10 operators with up to 5 parameters give 6,328 of them, and with that
+# many Gaussian dimensions one PPO update moves the log-probability ratios to +-86 (measured: exp overflows
+# float32 and training stops on NaN). Its 133 groundings whose static preconditions can hold are kept; the
+# others could never run (a skill whose preconditions fail is a one-step no-op).
+HRL_SKILLS = {"cluttered_drawer": "static"}
+HRL_SKILLS_WHY = {"cluttered_drawer": "133 of the 6,328 typed groundings: with all of them PPO's ratios overflow"}
+
+
 def _from_slap_presets(env: str) -> dict[str, dict[str, BaselinePreset]]:
     """Presets for any env with SLAP presets (``slap_bench/harness/presets.py``), sized by its episode limit
     ``L`` and SLAP's settings: ``smoke`` trains ~2 episodes' worth of env steps (``2 L``) and uses SLAP's smoke
@@ -226,21 +235,25 @@ def _from_slap_presets(env: str) -> dict[str, dict[str, BaselinePreset]]:
                         SACHERConfig(SB3SACConfig(1_000_000, learning_starts=min(1000 * limit, 1_000_000),
                                                   log_every=limit * 20)), 100),
     }
+    hrl_skills = HRL_SKILLS.get(env, "all")
+    skill_note = (", activations only for the grounded skills whose static preconditions can hold "
+                  f"({HRL_SKILLS_WHY[env]})" if hrl_skills == "static" else "")
     out["hrl"] = {
         "smoke": preset("hrl", "smoke", f"CI-sized: {smoke_steps} env steps, 1 env, rollout 32 decisions, batch 32, "
-                        f"2 epochs, skills <= {skill_cap['smoke']} steps (t_eval), 1 training task",
+                        f"2 epochs, skills <= {skill_cap['smoke']} steps (t_eval){skill_note}, 1 training task",
                         HRLConfig(SB3PPOConfig(smoke_steps, n_envs=1, n_steps=32, batch_size=32, n_epochs=2,
-                                               log_every=limit), skill_cap["smoke"], noop_keeps_grip=True), 1),
+                                               log_every=limit), skill_cap["smoke"], noop_keeps_grip=True,
+                                  skills=hrl_skills), 1),
         "default": preset("hrl", "default", "5e5 env steps, 2 envs (SubprocVecEnv), rollout 100 decisions per env, paper "
-                          f"PPO settings otherwise, skills <= {skill_cap['default']} steps; " + rate("hrl", 5e5),
+                          f"PPO settings otherwise, skills <= {skill_cap['default']} steps{skill_note}; " + rate("hrl", 5e5),
                           HRLConfig(SB3PPOConfig(500_000, n_envs=2, log_every=limit * 10), skill_cap["default"],
-                                    noop_keeps_grip=True), 100),
+                                    noop_keeps_grip=True, skills=hrl_skills), 100),
         "paper": preset("hrl", "paper", "Paper values: 1e6 env steps, PPO batch 16, lr 3e-4, 10 epochs, gamma 0.99, "
                         "entropy 0.05, 64-64 tanh, rollout 100 decisions x 4 envs (SubprocVecEnv), activation threshold "
                         f"0.5, skills <= {skill_cap['paper']} steps (the planner's t_eval; the reference caps PyBullet "
-                        "skills at 200), 100 train-split tasks; " + rate("hrl", 1e6),
+                        f"skills at 200){skill_note}, 100 train-split tasks; " + rate("hrl", 1e6),
                         HRLConfig(SB3PPOConfig(1_000_000, n_envs=4, log_every=limit * 20), skill_cap["paper"],
-                                  noop_keeps_grip=True), 100),
+                                  noop_keeps_grip=True, skills=hrl_skills), 100),
     }
     out["hrl_masked"] = {
         "smoke": preset("hrl_masked", "smoke", f"CI-sized: {smoke_steps} env steps, rollout 64 decisions, batch 32, "

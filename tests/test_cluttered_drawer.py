@@ -367,3 +367,50 @@ def test_forced_descent_around_t_lands_on_the_blockers(drawer: ClutteredDrawerSy
         assert a("ReadyPick", ROBOT, T) not in atoms and a("BlockingFront", B, T) in atoms, yaw
         tcp_z = float(drawer.state_from_array(st[None]).get(ROBOT, "tcp_z")[0])
         assert tcp_z - st[2] > 0.025, yaw
+
+
+def test_hrl_activations_only_for_statically_possible_skills(drawer: ClutteredDrawerSystem,
+                                                             drawer_env: ClutteredDrawerEnv) -> None:
+    """Hierarchical RL on the Drawer (``HRLConfig.skills = "static"``): of the 6,328 typed groundings only those
+    whose static preconditions hold get an activation. Every dropped one fails a static atom (so it could never
+    run), every kept one satisfies them all, and the order of ``ground_operators`` is kept."""
+    from slap_bench.baselines.hierarchy import static_predicates, statically_possible
+    from slap_bench.baselines.presets import baseline_presets
+
+    drawer.reset(drawer_env, 0)
+    atoms = drawer.abstract(drawer.perceive(drawer_env))[0]
+    static = static_predicates(drawer)
+    assert {"IsMovable", "IsTargetObject", "IsDrawer", "IsTable"} <= static
+    assert not static & {"Holding", "On", "ReadyPick", "BlockingLeft"}
+    kept = statically_possible(drawer, atoms)
+    assert len(drawer.ground_operators) == 6328 and len(kept) == 133
+    assert list(kept) == [op for op in drawer.ground_operators if op in set(kept)]
+    for op in drawer.ground_operators:
+        fails = any(a not in atoms for a in op.preconditions if a.predicate in static)
+        assert fails == (op not in kept)
+    assert {"Reach", "PlaceTarget"} <= {op.name for op in kept}
+    assert all(baseline_presets("hrl", "cluttered_drawer")[p].config.skills == "static"
+               for p in ("smoke", "default", "paper"))
+
+
+def test_hrl_trains_and_evaluates_on_the_drawer(tmp_path) -> None:
+    """The Drawer's ``hrl`` smoke run end to end: its policy has 8 + 133 action dimensions, and evaluation maps
+    them back to the same skills (a real episode within the limit, every action recorded)."""
+    import json
+
+    import torch
+
+    from slap_bench.harness.results import decode_actions
+    from slap_bench.run import main
+
+    assert main(["--method", "hrl", "--env", "cluttered_drawer", "--preset", "smoke", "--no-progress",
+                 "--workers", "1", "--task-seeds", "10000", "--out", str(tmp_path)]) == 0
+    folder = tmp_path / "cluttered_drawer" / "hrl" / "smoke"
+    [run] = json.loads((folder / "results.json").read_text())["runs"]
+    [episode] = run["episodes"]
+    actions = decode_actions(episode["actions_b64"], 8)
+    assert 0 < len(actions) == episode["executed_steps"] <= 500
+    manifest = json.loads((folder / "seed0" / "model" / "manifest.json").read_text())
+    assert len(manifest["meta"]["skills"]) == 133
+    weights = torch.load(folder / "seed0" / "model" / "policy.pt", weights_only=True)
+    assert weights["action_net.weight"].shape[0] == 8 + 133
