@@ -18,11 +18,11 @@ end) and how many rollouts had all of them there:
 - ``iid``: a fresh uniform action every step (what pruning uses);
 - ``repeatK``: a uniform action held for K steps (temporally extended exploration);
 - ``ou``: an Ornstein-Uhlenbeck process (``x <- 0.9 x + 0.45 N(0, 1)``, clipped to the box);
-- ``planar_<kind>`` (``planar_iid``, ``planar_repeat50``, ...): the same processes, but in the horizontal plane of the tool instead of
-  joint space: a TCP displacement of at most ``PLANAR_STEP`` m per step in x and y, with the height and yaw of
-  the start state held, turned into a joint-delta action of the shared box by the skills' IK step
-  (``ArmSkill._move``). This asks whether an end-effector action space for shortcut policies would let random
-  exploration find the sweep.
+- ``planar_<kind>`` (``planar_iid``, ``planar_repeat50``, ...): the same processes in the horizontal plane
+  of the tool instead of joint space: a TCP displacement of at most ``PLANAR_STEP`` m per step in x and y,
+  the height and yaw of the start state held, turned into a joint-delta action of the shared box by the
+  skills' IK step (``ArmSkill._move``). This asks whether an end-effector action space for shortcut
+  policies would let random exploration find the sweep.
 
 ``--train-toys N`` then trains SLAP's shortcut PPO (the Cleanup ``default`` preset's settings: 300-step
 episodes, 4 envs, rollout 300, batch 100, its step budget, give-up rule and evaluation) on the shortcut from
