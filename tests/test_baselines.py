@@ -309,3 +309,21 @@ def test_ppo_checkpoint_of_the_first_format_still_restores() -> None:
     assert torch.equal(fresh.policy.optimizer.state_dict()["state"][first]["exp_avg"],
                        trained.policy.optimizer.state_dict()["state"][first]["exp_avg"])
     assert fresh.num_timesteps == trained.num_timesteps > 0
+
+
+def test_hrl_log_ratio_probe() -> None:
+    """``scripts/probe_hrl_log_ratios.py`` (the evidence for the Drawer's statically possible skill set): one JSON
+    line per PPO update with the action size of the chosen skill set (Obstacle 2D: 3 low-level dimensions + 24
+    typed groundings, 12 of them statically possible) and finite log-ratios; bad arguments name the choices."""
+    import math
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "probe_hrl_log_ratios.py"
+    for skills, dims in (("all", 27), ("static", 15)):
+        out = subprocess.run([sys.executable, str(script), "--skills", skills, "--updates", "1"],
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        [row] = [json.loads(line) for line in out.stdout.splitlines()]
+        assert row["skills"] == skills and row["action_dims"] == dims and row["decisions"] > 0
+        assert math.isfinite(row["log_ratio_max"]) and row["log_ratio_min"] <= row["log_ratio_max"]
+    bad = subprocess.run([sys.executable, str(script), "--skills", "some"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "'some'" in bad.stderr and "static" in bad.stderr
