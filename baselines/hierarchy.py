@@ -52,7 +52,7 @@ def static_predicates(system: System) -> frozenset[str]:
 
 def statically_possible(system: System, atoms: frozenset) -> tuple[GroundOperator, ...]:
     """The grounded skills whose static preconditions hold in ``atoms`` (any state of the task): the others
-    can never run (Pick with a table as the object, a Place onto the robot). Order is kept."""
+    can never run (a Reach of the table, a Grasp of a blocker as if it were the target block). Order is kept."""
     static = static_predicates(system)
     return tuple(op for op in system.ground_operators
                  if all(a in atoms for a in op.preconditions if a.predicate in static))
