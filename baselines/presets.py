@@ -161,6 +161,11 @@ MEASURED_STEPS_PER_S: dict[str, dict[str, tuple[float, str]]] = {
 # others could never run (a skill whose preconditions fail is a one-step no-op).
 HRL_SKILLS = {"cluttered_drawer": "static"}
 HRL_SKILLS_WHY = {"cluttered_drawer": "133 of the 6,328 typed groundings: with all of them PPO's ratios overflow"}
+# ... and its bound on the Gaussian's log std (SB3PPOConfig.max_log_std). On the Drawer, where most decisions are
+# one-step low-level actions, the entropy bonus had raised it to 36 by 250k env steps (no success to pull it
+# back), and at ~290k its square overflowed float32: training stopped on NaN. The Tower's run, whose decisions
+# take more env steps, finished its 5e5 steps at 15-17 (s10); Cleanup's decisions resemble the Drawer's.
+HRL_MAX_LOG_STD = {"cluttered_drawer": 2.0, "cleanup_table": 2.0}
 
 
 def _from_slap_presets(env: str) -> dict[str, dict[str, BaselinePreset]]:
@@ -238,21 +243,24 @@ def _from_slap_presets(env: str) -> dict[str, dict[str, BaselinePreset]]:
     hrl_skills = HRL_SKILLS.get(env, "all")
     skill_note = (", activations only for the grounded skills whose static preconditions can hold "
                   f"({HRL_SKILLS_WHY[env]})" if hrl_skills == "static" else "")
+    hrl_log_std = HRL_MAX_LOG_STD.get(env)
+    if hrl_log_std is not None:
+        skill_note += f", the Gaussian's log std bounded by {hrl_log_std} (else it overflows: see HRL_MAX_LOG_STD)"
     out["hrl"] = {
         "smoke": preset("hrl", "smoke", f"CI-sized: {smoke_steps} env steps, 1 env, rollout 32 decisions, batch 32, "
                         f"2 epochs, skills <= {skill_cap['smoke']} steps (t_eval){skill_note}, 1 training task",
                         HRLConfig(SB3PPOConfig(smoke_steps, n_envs=1, n_steps=32, batch_size=32, n_epochs=2,
-                                               log_every=limit), skill_cap["smoke"], noop_keeps_grip=True,
+                                               log_every=limit, max_log_std=hrl_log_std), skill_cap["smoke"], noop_keeps_grip=True,
                                   skills=hrl_skills), 1),
         "default": preset("hrl", "default", "5e5 env steps, 2 envs (SubprocVecEnv), rollout 100 decisions per env, paper "
                           f"PPO settings otherwise, skills <= {skill_cap['default']} steps{skill_note}; " + rate("hrl", 5e5),
-                          HRLConfig(SB3PPOConfig(500_000, n_envs=2, log_every=limit * 10), skill_cap["default"],
+                          HRLConfig(SB3PPOConfig(500_000, n_envs=2, log_every=limit * 10, max_log_std=hrl_log_std), skill_cap["default"],
                                     noop_keeps_grip=True, skills=hrl_skills), 100),
         "paper": preset("hrl", "paper", "Paper values: 1e6 env steps, PPO batch 16, lr 3e-4, 10 epochs, gamma 0.99, "
                         "entropy 0.05, 64-64 tanh, rollout 100 decisions x 4 envs (SubprocVecEnv), activation threshold "
                         f"0.5, skills <= {skill_cap['paper']} steps (the planner's t_eval; the reference caps PyBullet "
                         f"skills at 200){skill_note}, 100 train-split tasks; " + rate("hrl", 1e6),
-                        HRLConfig(SB3PPOConfig(1_000_000, n_envs=4, log_every=limit * 20), skill_cap["paper"],
+                        HRLConfig(SB3PPOConfig(1_000_000, n_envs=4, log_every=limit * 20, max_log_std=hrl_log_std), skill_cap["paper"],
                                   noop_keeps_grip=True, skills=hrl_skills), 100),
     }
     out["hrl_masked"] = {

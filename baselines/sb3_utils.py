@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
 
-from slap_bench.baselines.common import CurveLogger, SaveSchedule, TrainingCheckpoint
+from slap_bench.baselines.common import OMIT_IF_DEFAULT, CurveLogger, SaveSchedule, TrainingCheckpoint
 from slap_bench.shortcuts.mdp import gaussian_mean_std
 
 
@@ -35,6 +35,11 @@ class SB3PPOConfig:
     max_grad_norm: float = 0.5
     net_arch: tuple[int, ...] = (64, 64)
     log_every: int = 10_000  # env steps per learning-curve row
+    # Upper bound on the Gaussian's log std, applied after every optimizer step (None: SB3's unbounded one).
+    # Without a task reward the entropy bonus raises it by about the learning rate per step; once the std
+    # passes ~1e19 its square overflows float32 and PPO stops on NaN. Actions are clipped to the box, so a
+    # std beyond e^2 only saturates them further: bounding it there changes almost nothing else.
+    max_log_std: float | None = field(default=None, metadata=OMIT_IF_DEFAULT)
 
 
 @dataclass(frozen=True)
@@ -69,13 +74,28 @@ def make_vec_env(env_fns: Sequence[Callable[[], gym.Env]]):
 def ppo_model(vec: Any, cfg: SB3PPOConfig, seed: int):
     from stable_baselines3 import PPO
 
-    return PPO(
+    model = PPO(
         "MlpPolicy", vec, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
         learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
         ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm,
         policy_kwargs=dict(net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)), activation_fn=torch.nn.Tanh),
         seed=seed, device="cpu", verbose=0,
     )
+    if cfg.max_log_std is not None:
+        bound_log_std(model.policy, cfg.max_log_std)
+    return model
+
+
+def bound_log_std(policy: Any, max_log_std: float) -> None:
+    """Clamp ``policy.log_std`` to at most ``max_log_std`` after every step of its optimizer (see
+    ``SB3PPOConfig.max_log_std``); also clamps it now."""
+
+    def clamp(*_: Any) -> None:
+        with torch.no_grad():
+            policy.log_std.clamp_(max=max_log_std)
+
+    clamp()
+    policy.optimizer.register_step_post_hook(clamp)
 
 
 CHECKPOINT_EVERY = 50_000  # env steps between training checkpoints of every baseline (TrainingCheckpoint)

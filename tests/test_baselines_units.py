@@ -314,3 +314,22 @@ def test_save_schedule_is_due_once_per_interval_and_never_at_the_budget() -> Non
     resumed.skip_to(256)  # a run resumed from its checkpoint at 256 saves next at 300 or later
     assert not resumed.due(299, budget=10**6) and resumed.due(300, budget=10**6)
     assert SaveSchedule(0).due(1, budget=2)  # an interval below 1 saves at every check
+
+
+def test_max_log_std_bounds_the_gaussian_after_every_update() -> None:
+    """``SB3PPOConfig.max_log_std``: with a large entropy bonus and learning rate the log std climbs past the
+    bound without it and stays at or below it with it (clamped after every optimizer step)."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from slap_bench.baselines.sb3_utils import SB3PPOConfig, ppo_model
+
+    def final_log_std(bound: float | None) -> float:
+        cfg = SB3PPOConfig(256, n_steps=64, batch_size=32, n_epochs=2, learning_rate=0.05, ent_coef=1.0,
+                           max_log_std=bound)
+        model = ppo_model(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), cfg, 0)
+        model.learn(total_timesteps=256)
+        return float(model.policy.log_std.max())
+
+    assert final_log_std(None) > 0.5
+    assert final_log_std(0.25) <= 0.25  # exact in float32

@@ -389,7 +389,8 @@ def test_hrl_activations_only_for_statically_possible_skills(drawer: ClutteredDr
         fails = any(a not in atoms for a in op.preconditions if a.predicate in static)
         assert fails == (op not in kept)
     assert {"Reach", "PlaceTarget"} <= {op.name for op in kept}
-    assert all(baseline_presets("hrl", "cluttered_drawer")[p].config.skills == "static"
+    presets = baseline_presets("hrl", "cluttered_drawer")
+    assert all(presets[p].config.skills == "static" and presets[p].config.ppo.max_log_std == 2.0
                for p in ("smoke", "default", "paper"))
 
 
