@@ -81,6 +81,11 @@ def eval_step_fn(runner: EpisodeRunner):
 
 # ---- hrl: the paper's version -----------------------------------------------------------------------
 HRL_SKILL_SETS = ("all", "static")
+# "unit": activations in [0, 1], as first built. SB3 clips sampled actions to the box, so saturated
+# activations tie at 1.0 and the arg-max then picks by grounding order, not by the policy (docs/baselines.md).
+# "unbounded": the activations reach the decode unclipped (bounded by float32's largest value, as SB3 needs
+# finite bounds); the 0.5 threshold and the arg-max are unchanged.
+HRL_ACTIVATION_BOXES = ("unit", "unbounded")
 
 
 @dataclass(frozen=True)
@@ -94,24 +99,28 @@ class HRLConfig:
     # which grounded skills get an activation: "all" (the paper's full typed product) or "static" (those
     # whose static preconditions can hold; for domains whose full product is too large for PPO, see presets)
     skills: str = field(default="all", metadata=OMIT_IF_DEFAULT)
+    activations: str = field(default="unit", metadata=OMIT_IF_DEFAULT)  # HRL_ACTIVATION_BOXES
 
     def __post_init__(self) -> None:
         if self.skills not in HRL_SKILL_SETS:
             raise ValueError(f"HRLConfig.skills must be one of {HRL_SKILL_SETS}, got {self.skills!r}")
+        if self.activations not in HRL_ACTIVATION_BOXES:
+            raise ValueError(f"HRLConfig.activations must be one of {HRL_ACTIVATION_BOXES}, got {self.activations!r}")
 
 
 class HRLEnv(TaskEnv):
     """The full task with the paper's augmented action (see the module docstring)."""
 
     def __init__(self, system_factory: Any, task_seeds: list[int], skill_max_steps: int, threshold: float = 0.5,
-                 max_steps: int | None = None, noop_keeps_grip: bool = False, skills: str = "all"):
+                 max_steps: int | None = None, noop_keeps_grip: bool = False, skills: str = "all",
+                 activations: str = "unit"):
         super().__init__(system_factory, task_seeds, max_steps)
         self.noop_keeps_grip = noop_keeps_grip
         self.ops = hrl_skills(self.system, skills, self.task_seeds[0], self.env)
         self.low_dim = self.system.action_space.shape[0]
         self.skill_max_steps = skill_max_steps
         self.threshold = threshold
-        self.action_space = hrl_action_space(self.low_dim, len(self.ops))
+        self.action_space = hrl_action_space(self.low_dim, len(self.ops), activations)
         self.state: ObjectCentricState | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -153,9 +162,16 @@ def hrl_skills(system: Any, skills: str, task_seed: int, env: Any = None) -> tup
             env.close()
 
 
-def hrl_action_space(low_dim: int, n_skills: int) -> gym.spaces.Box:
-    low = np.concatenate([-np.ones(low_dim), np.zeros(n_skills)]).astype(np.float32)
-    return gym.spaces.Box(low, np.ones(low_dim + n_skills, dtype=np.float32), dtype=np.float32)
+def hrl_action_space(low_dim: int, n_skills: int, activations: str = "unit") -> gym.spaces.Box:
+    """``[low-level action in [-1, 1] (low_dim), one activation per skill (n_skills)]``; the activations'
+    bounds per ``HRL_ACTIVATION_BOXES``."""
+    if activations not in HRL_ACTIVATION_BOXES:
+        raise ValueError(f"activations must be one of {HRL_ACTIVATION_BOXES}, got {activations!r}")
+    big = float(np.finfo(np.float32).max)  # SB3 requires finite bounds; no Gaussian sample comes near this
+    lo, hi = (0.0, 1.0) if activations == "unit" else (-big, big)
+    low = np.concatenate([-np.ones(low_dim), np.full(n_skills, lo)])
+    high = np.concatenate([np.ones(low_dim), np.full(n_skills, hi)])
+    return gym.spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
 class HRLBaseline(BaselineMethod):
@@ -168,7 +184,8 @@ class HRLBaseline(BaselineMethod):
         seed_everything(ctx.seed)
         system = ctx.system_factory()
         make = functools.partial(HRLEnv, ctx.system_factory, list(ctx.train_seeds), cfg.skill_max_steps,
-                                 cfg.threshold, cfg.train_episode_steps, cfg.noop_keeps_grip, cfg.skills)
+                                 cfg.threshold, cfg.train_episode_steps, cfg.noop_keeps_grip, cfg.skills,
+                                 cfg.activations)
         skills = hrl_skills(system, cfg.skills, ctx.train_seeds[0])  # what every env of the vector uses
         vec = make_vec_env([make] * cfg.ppo.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.ppo.log_every, system.max_episode_steps, f"{self.name} ({ctx.env_name})")
@@ -192,7 +209,7 @@ class HRLBaseline(BaselineMethod):
         ops = [by_name[s] for s in meta["skills"]]  # the policy's activations, in training's order
         low_dim = meta["low_dim"]
         policy = load_actor_critic(store, "policy.pt", meta["obs_dim"], low_dim + len(ops), cfg.ppo.net_arch)
-        space = hrl_action_space(low_dim, len(ops))
+        space = hrl_action_space(low_dim, len(ops), cfg.activations)
         objects = feature_objects(system)
 
         def run(runner: EpisodeRunner) -> None:

@@ -71,15 +71,16 @@ def _obstacle2d() -> dict[str, dict[str, BaselinePreset]]:
                         SACHERConfig(SB3SACConfig(1_000_000, learning_starts=100_000)), 100),
     }
     out["hrl"] = {
-        "smoke": preset("hrl", "smoke", "CI-sized: 3k env steps, 1 env, rollout 64 decisions, batch 32, 2 epochs, skills <= 50 steps",
-                        HRLConfig(SB3PPOConfig(3_000, n_envs=1, n_steps=64, batch_size=32, n_epochs=2, log_every=1_000)), 2),
-        "default": preset("hrl", "default", "2e5 env steps, 2 envs (SubprocVecEnv), paper PPO settings otherwise, skills <= 50 steps",
-                          HRLConfig(SB3PPOConfig(200_000, n_envs=2)), 100),
+        "smoke": preset("hrl", "smoke", "CI-sized: 3k env steps, 1 env, rollout 64 decisions, batch 32, 2 epochs, skills <= 50 steps"
+                        + HRL_ACTIVATIONS_NOTE, HRLConfig(SB3PPOConfig(3_000, n_envs=1, n_steps=64, batch_size=32, n_epochs=2,
+                                                                       log_every=1_000), activations=HRL_ACTIVATIONS), 2),
+        "default": preset("hrl", "default", "2e5 env steps, 2 envs (SubprocVecEnv), paper PPO settings otherwise, skills <= 50 steps"
+                          + HRL_ACTIVATIONS_NOTE, HRLConfig(SB3PPOConfig(200_000, n_envs=2), activations=HRL_ACTIVATIONS), 100),
         "paper": preset("hrl", "paper", "Paper values: 1e6 env steps, PPO batch 16, lr 3e-4, 10 epochs, gamma 0.99, entropy 0.05, "
                         "64-64 tanh, rollout 100 decisions x 4 envs (SubprocVecEnv), activation threshold 0.5, skills run "
                         "<= 50 steps (the planner's T_eval; the reference caps 2-D skills at 20), 100 train-split tasks. "
-                        "Measured ~265 env steps/s (1 env): 1e6 fits here (~1 h)",
-                        HRLConfig(SB3PPOConfig(1_000_000, n_envs=4)), 100),
+                        "Measured ~265 env steps/s (1 env): 1e6 fits here (~1 h)" + HRL_ACTIVATIONS_NOTE,
+                        HRLConfig(SB3PPOConfig(1_000_000, n_envs=4), activations=HRL_ACTIVATIONS), 100),
     }
     out["hrl_masked"] = {
         "smoke": preset("hrl_masked", "smoke", "CI-sized: 3k env steps, rollout 128 decisions, batch 64, 2 epochs",
@@ -166,6 +167,10 @@ HRL_SKILLS_WHY = {"cluttered_drawer": "133 of the 6,328 typed groundings: with a
 # back), and at ~290k its square overflowed float32: training stopped on NaN. The Tower's run, whose decisions
 # take more env steps, finished its 5e5 steps at 15-17 (s10); Cleanup's decisions resemble the Drawer's.
 HRL_MAX_LOG_STD = {"cluttered_drawer": 2.0, "cleanup_table": 2.0}
+# HRL's activations reach its decode unclipped: clipped to [0, 1] they tie once saturated and the arg-max picks
+# by grounding order (HRL_ACTIVATION_BOXES in baselines/hrl.py). Entries before this have "unit".
+HRL_ACTIVATIONS = "unbounded"
+HRL_ACTIVATIONS_NOTE = ", unbounded skill activations (in [0, 1] they tie once saturated)"
 
 
 def _from_slap_presets(env: str) -> dict[str, dict[str, BaselinePreset]]:
@@ -246,22 +251,23 @@ def _from_slap_presets(env: str) -> dict[str, dict[str, BaselinePreset]]:
     hrl_log_std = HRL_MAX_LOG_STD.get(env)
     if hrl_log_std is not None:
         skill_note += f", the Gaussian's log std bounded by {hrl_log_std} (else it overflows: see HRL_MAX_LOG_STD)"
+    skill_note += HRL_ACTIVATIONS_NOTE
     out["hrl"] = {
         "smoke": preset("hrl", "smoke", f"CI-sized: {smoke_steps} env steps, 1 env, rollout 32 decisions, batch 32, "
                         f"2 epochs, skills <= {skill_cap['smoke']} steps (t_eval){skill_note}, 1 training task",
                         HRLConfig(SB3PPOConfig(smoke_steps, n_envs=1, n_steps=32, batch_size=32, n_epochs=2,
                                                log_every=limit, max_log_std=hrl_log_std), skill_cap["smoke"], noop_keeps_grip=True,
-                                  skills=hrl_skills), 1),
+                                  skills=hrl_skills, activations=HRL_ACTIVATIONS), 1),
         "default": preset("hrl", "default", "5e5 env steps, 2 envs (SubprocVecEnv), rollout 100 decisions per env, paper "
                           f"PPO settings otherwise, skills <= {skill_cap['default']} steps{skill_note}; " + rate("hrl", 5e5),
                           HRLConfig(SB3PPOConfig(500_000, n_envs=2, log_every=limit * 10, max_log_std=hrl_log_std), skill_cap["default"],
-                                    noop_keeps_grip=True, skills=hrl_skills), 100),
+                                    noop_keeps_grip=True, skills=hrl_skills, activations=HRL_ACTIVATIONS), 100),
         "paper": preset("hrl", "paper", "Paper values: 1e6 env steps, PPO batch 16, lr 3e-4, 10 epochs, gamma 0.99, "
                         "entropy 0.05, 64-64 tanh, rollout 100 decisions x 4 envs (SubprocVecEnv), activation threshold "
                         f"0.5, skills <= {skill_cap['paper']} steps (the planner's t_eval; the reference caps PyBullet "
                         f"skills at 200){skill_note}, 100 train-split tasks; " + rate("hrl", 1e6),
                         HRLConfig(SB3PPOConfig(1_000_000, n_envs=4, log_every=limit * 20, max_log_std=hrl_log_std), skill_cap["paper"],
-                                  noop_keeps_grip=True, skills=hrl_skills), 100),
+                                  noop_keeps_grip=True, skills=hrl_skills, activations=HRL_ACTIVATIONS), 100),
     }
     out["hrl_masked"] = {
         "smoke": preset("hrl_masked", "smoke", f"CI-sized: {smoke_steps} env steps, rollout 64 decisions, batch 32, "

@@ -13,8 +13,16 @@ import torch
 from slap_bench.baselines.abstract_goals import abstract_goal_reward
 from slap_bench.baselines.common import CurveLogger, EpisodeRunner, ModelStore, SaveSchedule, hold_action
 from slap_bench.baselines.hierarchy import decode_hrl_action, feasible_mask, noop_label, run_skill
-from slap_bench.baselines.hrl import LOW_LEVEL, HRLEnv, HybridActorCritic, decision_mask
+from slap_bench.baselines.hrl import (
+    LOW_LEVEL,
+    HRLConfig,
+    HRLEnv,
+    HybridActorCritic,
+    decision_mask,
+    hrl_action_space,
+)
 from slap_bench.baselines.sac_her import GoalSpec, HerTaskEnv, goal_reward
+from slap_bench.baselines.sb3_utils import SB3PPOConfig
 from slap_bench.baselines.sol import SOLBuffer, SOLConfig, SOLNetwork, sol_advantages, sol_loss
 from slap_bench.baselines.torch_ppo import chain_gae, flat_next_index, normalize_per_group
 from slap_bench.harness.envs import ENVS
@@ -213,6 +221,24 @@ def test_hrl_action_decoding() -> None:
     np.testing.assert_allclose(arg, low)
     assert decode_hrl_action(np.r_[low, [0.6, 0.1, 0.7]], 3) == ("skill", 2)
     assert decode_hrl_action(low, 3)[0] == "low"  # no skills at all
+
+
+def test_hrl_unbounded_activations_reach_the_decode_unclipped() -> None:
+    # SB3 clips a sampled action to the Box before env.step. In the unit box saturated activations tie at
+    # 1.0 and the arg-max takes the first; unbounded, the largest activation decides.
+    action = np.array([2.0, -3.0, 0.0, 1.2, 0.4, 7.5], np.float32)  # 3 low-level dims, 3 activations
+    unit, unbounded = hrl_action_space(3, 3, "unit"), hrl_action_space(3, 3, "unbounded")
+    assert decode_hrl_action(np.clip(action, unit.low, unit.high), 3) == ("skill", 0)
+    assert decode_hrl_action(np.clip(action, unbounded.low, unbounded.high), 3) == ("skill", 2)
+    np.testing.assert_array_equal(unbounded.low[:3], -1.0)  # the low-level action stays in [-1, 1]
+    np.testing.assert_array_equal(unbounded.high[:3], 1.0)
+    kind, low = decode_hrl_action(np.clip(np.r_[action[:3], -2.0, 0.3, 0.5], unbounded.low, unbounded.high), 3)
+    assert kind == "low"
+    np.testing.assert_array_equal(low, [1.0, -1.0, 0.0])
+    with pytest.raises(ValueError, match="activations must be one of"):
+        HRLConfig(SB3PPOConfig(100), activations="clipped")
+    with pytest.raises(ValueError, match="activations must be one of"):
+        hrl_action_space(3, 3, "clipped")
 
 
 def test_hrl_env_runs_skills_to_completion_and_infeasible_ones_as_noops() -> None:
