@@ -267,3 +267,47 @@ def test_episode_log_rejects_a_corrupt_line(tmp_path: Path) -> None:
     log.path.write_text('{"task_seed": 1}\nnot json\n{"task_seed": 2}\n')
     with pytest.raises(CorruptFileError, match="line 2"):
         log.load()
+
+
+def test_planning_profile_matches_the_harness_and_applies_overrides(smoke_run: Path, tmp_path: Path) -> None:
+    """``scripts/profile_planning.py`` (the README's planning-cost figures) plans as the harness does: same plan
+    lengths and planning env steps as the recorded SLAP episodes, every simulated step counted once, and a
+    shortcut step limit caps every shortcut simulation. Bad values exit 2 naming them."""
+    import shutil
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "profile_planning.py"
+    library = smoke_run / "obstacle2d" / "slap" / "smoke" / "seed0" / "shortcuts"
+
+    def profile(library: Path, *extra: str) -> list[dict]:
+        out = subprocess.run([sys.executable, str(script), "--env", "obstacle2d", "--preset", "smoke", "--library",
+                              str(library), "--task-seeds", "10000", "10001", "10002", *extra],
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        return [json.loads(line) for line in out.stdout.splitlines()]
+
+    recorded = {e["task_seed"]: e for e in _results(smoke_run, "slap")["runs"][0]["episodes"]}
+    for row in profile(library):
+        episode = recorded[row["task_seed"]]
+        assert (row["plan_length"], row["planning_env_steps"]) == (episode["plan_length"], episode["planning_env_steps"])
+        assert sum(row["simulated_steps"].values()) == row["planning_env_steps"]
+    # The smoke policies never reach their targets, so the planner skips them; marked usable in a copy, they
+    # give shortcut edges whose (failing) simulations the step limit must cut.
+    usable = tmp_path / "shortcuts"
+    shutil.copytree(library, usable)
+    manifest = json.loads((usable / "manifest.json").read_text())
+    for entry in manifest["shortcuts"].values():
+        entry["eval_success"] = 0.5
+    (usable / "manifest.json").write_text(json.dumps(manifest))
+    capped = profile(usable, "--shortcut-max-steps", "3")
+    assert any(k.startswith("shortcut") for r in capped for k in r["simulations"])
+    for row in capped:
+        assert sum(row["simulated_steps"].values()) == row["planning_env_steps"]
+        assert row["overrides"] == {"shortcut_max_steps": 3}
+        for kind, n in row["simulations"].items():
+            if kind.startswith("shortcut"):
+                assert row["simulated_steps"][kind] <= 3 * n
+    base = [sys.executable, str(script), "--env", "obstacle2d", "--library", str(library)]
+    bad = subprocess.run([*base, "--shortcut-max-steps", "0"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "--shortcut-max-steps must be at least 1, got 0" in bad.stderr
+    bad = subprocess.run([*base, "--split", "nope"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "'nope'" in bad.stderr and "test_two_obstacles" in bad.stderr

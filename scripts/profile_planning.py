@@ -1,0 +1,116 @@
+"""Where SLAP's planning spends its simulated env steps, and what the shortcut-edge settings cost.
+
+    python scripts/profile_planning.py --env obstacle2d --split test_two_obstacles \
+        --library runs/obstacle2d/slap/default/seed0/shortcuts                      # every task of the split
+    python scripts/profile_planning.py --env obstacle2d --split test_two_obstacles --task-seeds 30000 \
+        --library runs/obstacle2d/slap/default/seed0/shortcuts --shortcut-max-steps 10
+    python scripts/profile_planning.py --env obstacle_tower --split test_four_obstacles --task-seeds 31000
+                                                                  # no library: Pure Planning
+
+Solves each task with the preset's planner (SLAP with the library's shortcuts, or Pure Planning without
+``--library``) and prints one JSON line per task: plan length, success, planning env steps and time, the
+graph's size, and the edge simulations split by kind (``option`` / ``shortcut``) and outcome (``ok``: the
+target was reached; ``fail``: it was not within the edge's full step limit; ``*_bounded``: the search gave
+the simulation fewer steps, because only a shorter edge could still beat the best plan found). Simulation
+counts and their env steps are reported for each. ``--shortcut-max-steps``, ``--shortcut-attempts`` and
+``--shortcut-retries`` override the preset's values of the same ``SlapConfig`` fields, to measure their
+trade-off between planning work and plan length. ``--progress-every N`` prints a running count to stderr
+every N simulations (for long searches).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from slap_bench import slap
+from slap_bench.harness.envs import ENVS
+from slap_bench.harness.presets import PRESETS
+from slap_bench.harness.splits import get_split
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--env", required=True, help=f"one of: {', '.join(sorted(ENVS))}")
+    p.add_argument("--split", default="test")
+    p.add_argument("--task-seeds", type=int, nargs="+", help="default: every task of the split")
+    p.add_argument("--preset", default="default")
+    p.add_argument("--library", type=Path, help="a trained shortcut library (the seed's shortcuts/ folder)")
+    p.add_argument("--shortcut-max-steps", type=int)
+    p.add_argument("--shortcut-attempts", type=int)
+    p.add_argument("--shortcut-retries", type=int)
+    p.add_argument("--progress-every", type=int, default=0)
+    args = p.parse_args(argv)
+    if args.env not in ENVS:
+        p.error(f"unknown env {args.env!r}; valid: {', '.join(sorted(ENVS))}")
+    if args.preset not in PRESETS[args.env]:
+        p.error(f"unknown preset {args.preset!r} for {args.env}; valid: {', '.join(PRESETS[args.env])}")
+    try:
+        get_split(args.env, args.split)
+    except KeyError as err:
+        p.error(str(err.args[0]))
+    if args.library is not None and not (args.library / "manifest.json").is_file():
+        p.error(f"--library {args.library} holds no manifest.json (expected a trained shortcuts/ folder)")
+    for name in ("shortcut_max_steps", "shortcut_attempts"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if args.shortcut_retries is not None and args.shortcut_retries < 0:
+        p.error(f"--shortcut-retries must be at least 0, got {args.shortcut_retries}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    split = get_split(args.env, args.split)
+    config = PRESETS[args.env][args.preset].slap
+    overrides = {name: getattr(args, name) for name in ("shortcut_max_steps", "shortcut_attempts", "shortcut_retries")
+                 if getattr(args, name) is not None}
+    config = replace(config, **overrides)
+    system = ENVS[args.env].system_factory(**dict(split.env_kwargs))()
+    planner = slap.make_planner(system, config, args.library)
+
+    sims: collections.Counter[str] = collections.Counter()
+    steps: collections.Counter[str] = collections.Counter()
+    run = planner.simulator.run
+    full_limit = planner.config.t_eval if config.shortcut_max_steps is None else min(planner.config.t_eval,
+                                                                                      config.shortcut_max_steps)
+
+    def counted_run(controller, start, target, max_steps=None):  # type: ignore[no-untyped-def]
+        rollout = run(controller, start, target, max_steps)
+        shortcut = controller.label.startswith("shortcut")
+        kind = ("shortcut" if shortcut else "option") + ("_ok" if rollout.reached else "_fail")
+        limit = full_limit if shortcut else planner.config.t_eval
+        if max_steps is not None and max_steps < limit:
+            kind += "_bounded"
+        sims[kind] += 1
+        steps[kind] += rollout.steps
+        if args.progress_every and sum(sims.values()) % args.progress_every == 0:
+            print(f"  {sum(sims.values())} simulations, {sum(steps.values())} env steps, "
+                  f"{time.perf_counter() - started:.0f} s", file=sys.stderr, flush=True)
+        return rollout
+
+    planner.simulator.run = counted_run  # type: ignore[method-assign]
+    for seed in args.task_seeds or split.task_seeds:
+        sims.clear()
+        steps.clear()
+        env = system.make_env(1)
+        started = time.perf_counter()
+        episode = planner.solve(env, seed)
+        print(json.dumps({
+            "task_seed": seed, "success": episode.success, "plan_length": episode.plan_length,
+            "planning_env_steps": episode.planning_env_steps, "wall_clock_s": round(time.perf_counter() - started, 1),
+            "graph": {"nodes": episode.graph_nodes, "edges": episode.graph_edges, "shortcut_edges": episode.shortcut_edges},
+            "overrides": overrides, "simulations": dict(sims), "simulated_steps": dict(steps),
+            "plan": [s.label for s in episode.segments],
+            "shortcut_steps": [s.steps for s in episode.segments if s.is_shortcut],
+        }), flush=True)
+        env.close()
+
+
+if __name__ == "__main__":
+    main()
