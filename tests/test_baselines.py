@@ -324,6 +324,10 @@ def test_hrl_log_ratio_probe() -> None:
         assert out.returncode == 0, out.stderr
         [row] = [json.loads(line) for line in out.stdout.splitlines()]
         assert row["skills"] == skills and row["action_dims"] == dims and row["decisions"] > 0
+        assert row["activations"] == "unbounded"  # the preset's
         assert math.isfinite(row["log_ratio_max"]) and row["log_ratio_min"] <= row["log_ratio_max"]
+    out = subprocess.run([sys.executable, str(script), "--activations", "unit", "--updates", "1"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and json.loads(out.stdout)["activations"] == "unit", out.stderr
     bad = subprocess.run([sys.executable, str(script), "--skills", "some"], capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0 and "'some'" in bad.stderr and "static" in bad.stderr
