@@ -365,6 +365,26 @@ def test_parallel_samples_of_a_shortcut_push_one_label():
     assert [(label, state) for label, _, state in calls if label == "b"] == [("b", "pushed"), ("b", "ok")]
 
 
+def test_without_an_expansion_cap_every_successful_sample_is_a_label():
+    # Sample s reaches node 1 cheaper but in a state from which b is slow; sample s#1 is costlier and leaves b
+    # fast. Uncapped, both are labels and the plan continues from s#1; with one expansion per node the samples
+    # are one label, the cheaper, and b runs from its state.
+    g = make_graph(3, [(0, 1, "a"), (1, 2, "b")], {2})
+    g.add_edge(Edge(0, 1, "s", lambda: None, is_shortcut=True, shortcut_id="s"))
+    g.add_edge(Edge(0, 1, "s#1", lambda: None, is_shortcut=True, shortcut_id="s"))
+
+    def simulate(edge, state, path, budget=None):
+        cost = {"a": 10, "s": 2, "s#1": 3, "b": 100 if state == "pushed" else 1}[edge.label]
+        if budget is not None and cost > budget:
+            return None
+        return EdgeOutcome(cost, "pushed" if edge.label == "s" else "ok")
+
+    plan = shortest_plan(g, 0, "ok", simulate)
+    assert plan is not None and [e.label for e in plan.edges] == ["s#1", "b"] and plan.cost == 4
+    plan = shortest_plan(g, 0, "ok", simulate, max_expansions_per_node=1)
+    assert plan is not None and [e.label for e in plan.edges] == ["s", "b"] and plan.cost == 102
+
+
 def test_shortest_plan_no_goal_reachable_and_trivial_start():
     g = make_graph(3, [(0, 1, "a"), (1, 2, "b"), (0, 2, "c")], {2})
     assert shortest_plan(g, 0, (), fixed_costs({"a": 1, "b": None, "c": None})) is None
@@ -479,3 +499,29 @@ def test_shortcut_provider_adds_parallel_samples_then_retries():
         ("shortcut[abc]#2", True), ("shortcut[abc]#3", True), ("shortcut[abc]#4", True),
     ]
     assert [e.label for e in shortcut_provider(None, learned, stochastic=False, retries=3)(g)] == ["shortcut[abc]"]
+
+
+def test_the_seed0_obstacle2d_library_replans_the_leaderboard_episodes() -> None:
+    """The planner reproduces the committed Obstacle 2D SLAP entry: with the seed-0 `default` library that
+    training writes (its manifest, object types and learned policies are in tests/data), every test-split
+    episode has the recorded plan length and exactly the recorded actions. A change to the search that alters
+    plans fails here (one did: a single label per shortcut without an expansion cap made task 10002 23 steps)."""
+    import json
+    from pathlib import Path
+
+    from slap_bench import slap
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.harness.presets import PRESETS
+    from slap_bench.harness.results import encode_actions
+
+    root = Path(__file__).resolve().parents[1]
+    entry = json.loads((root / "leaderboards" / "obstacle2d" / "slap-default-test.json").read_text())
+    [run] = [r for r in entry["runs"] if r["train_seed"] == 0]
+    system = ENVS["obstacle2d"].system_factory()()
+    planner = slap.make_planner(system, PRESETS["obstacle2d"]["default"].slap,
+                                root / "tests" / "data" / "obstacle2d_default_seed0_library")
+    for recorded in run["episodes"]:
+        env = system.make_env(1)
+        episode = planner.solve(env, recorded["task_seed"])
+        assert (episode.task_seed, episode.plan_length) == (recorded["task_seed"], recorded["plan_length"])
+        assert encode_actions(episode.actions)[1] == recorded["actions_sha256"], recorded["task_seed"]

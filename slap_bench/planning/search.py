@@ -63,8 +63,11 @@ def shortest_plan(
     arrival can still enable a cheaper continuation), at most ``max_expansions_per_node`` times if given.
     The search stops as soon as the cheapest open label cannot beat the best goal path found.
     An edge marked ``retry`` is skipped once an earlier edge of the same shortcut to the same node succeeded
-    from the same path (parallel samples are compared; retries only replace failures), and the samples of
-    one shortcut to one node push a single label, the cheapest success.
+    from the same path (parallel samples are compared; retries only replace failures). With a cap on
+    expansions per node, the samples of one shortcut to one node push a single label, the cheapest success:
+    they are one way on, and labels in the others' end states would use up the node's expansions. Without
+    a cap every successful sample is a label, since a costlier sample can end in a state with a cheaper
+    continuation (Obstacle 2D test task 10002, seed-0 library: 21 steps against 23 with one label).
 
     Once a goal path is known, an edge can only help if it ends below that path's cost: it is simulated
     with the steps left (``budget``, so that a failing edge stops there instead of running to its own
@@ -88,6 +91,7 @@ def shortest_plan(
     expansions_at: dict[int, int] = {}
     arrivals: dict[int, list[int]] = {start: [0]}  # sorted costs of the labels pushed at each node
     cap = max_expansions_per_node if skip_dead_arrivals else None
+    one_label_per_shortcut = max_expansions_per_node is not None
     best: Plan[S] | None = None
     expansions = simulations = 0
     edge_costs: dict[int, int] = {}
@@ -137,13 +141,12 @@ def shortest_plan(
                 continue
             if edge.target in graph.goal_nodes:
                 best = Plan(total, [*edges, edge], [*outcomes, outcome], [*here, edge.target])
-            elif not edge.is_shortcut:
+            elif not (edge.is_shortcut and one_label_per_shortcut):
                 push(total, edge, outcome)
-        # Parallel samples of one shortcut are one way on, not several: only the cheapest is a new label
-        # (extra labels in the end states of the others would use up the node's expansions).
-        for total, edge, outcome in samples.values():
-            if edge.target not in graph.goal_nodes and (best is None or total < best.cost):
-                push(total, edge, outcome)
+        if one_label_per_shortcut:  # the cheapest sample of each shortcut is its one label (see the docstring)
+            for total, edge, outcome in samples.values():
+                if edge.target not in graph.goal_nodes and (best is None or total < best.cost):
+                    push(total, edge, outcome)
         for total, edge, outcome in pushes:
             heapq.heappush(queue, (total, next(tie), edge.target, here, [*edges, edge], [*outcomes, outcome],
                                    outcome.end_state))
