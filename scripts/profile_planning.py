@@ -16,6 +16,12 @@ counts and their env steps are reported for each. ``--shortcut-max-steps``, ``--
 ``--shortcut-retries`` override the preset's values of the same ``SlapConfig`` fields, to measure their
 trade-off between planning work and plan length. ``--progress-every N`` prints a running count to stderr
 every N simulations (for long searches).
+
+``--graph-only`` simulates nothing: per task it builds the planning graph with the library's shortcut edges
+and prints its size (nodes, option edges, shortcut node pairs and edges, source nodes with shortcuts) and
+``shortcut_step_limit_total``, the steps that simulating every shortcut edge once to its limit would take,
+the planner's worst case per expansion of every source. It sizes a search before running it (on a large
+graph it still takes a while: substitution matching is pure Python).
 """
 
 from __future__ import annotations
@@ -29,9 +35,11 @@ from dataclasses import replace
 from pathlib import Path
 
 from slap_bench import slap
+from slap_bench.abstractions.system import System
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.presets import PRESETS
 from slap_bench.harness.splits import get_split
+from slap_bench.planning.planner import AbstractPlanner
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -45,6 +53,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--shortcut-attempts", type=int)
     p.add_argument("--shortcut-retries", type=int)
     p.add_argument("--progress-every", type=int, default=0)
+    p.add_argument("--graph-only", action="store_true", help="count the graph's edges, simulate nothing")
     args = p.parse_args(argv)
     if args.env not in ENVS:
         p.error(f"unknown env {args.env!r}; valid: {', '.join(sorted(ENVS))}")
@@ -64,6 +73,27 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def graph_size(planner: AbstractPlanner, system: System, task_seed: int) -> dict[str, int | float]:
+    """Size of task ``task_seed``'s planning graph with the planner's shortcut edges (no simulation)."""
+    env = system.make_env(1)
+    system.reset(env, task_seed)
+    atoms = system.abstract(system.perceive(env))[0]
+    env.close()
+    started = time.perf_counter()
+    graph = planner.graph(atoms)
+    shortcuts = [e for e in graph.edges if e.is_shortcut]
+    limit = planner.config.t_eval
+    return {
+        "nodes": len(graph.nodes),
+        "option_edges": len(graph.edges) - len(shortcuts),
+        "shortcut_pairs": len({(e.source, e.target) for e in shortcuts}),
+        "shortcut_edges": len(shortcuts),
+        "shortcut_sources": len({e.source for e in shortcuts}),
+        "shortcut_step_limit_total": sum(limit if e.max_steps is None else min(limit, e.max_steps) for e in shortcuts),
+        "build_s": round(time.perf_counter() - started, 1),
+    }
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     split = get_split(args.env, args.split)
@@ -73,6 +103,10 @@ def main(argv: list[str] | None = None) -> None:
     config = replace(config, **overrides)
     system = ENVS[args.env].system_factory(**dict(split.env_kwargs))()
     planner = slap.make_planner(system, config, args.library)
+    if args.graph_only:
+        for seed in args.task_seeds or split.task_seeds:
+            print(json.dumps({"task_seed": seed, **graph_size(planner, system, seed)}), flush=True)
+        return
 
     sims: collections.Counter[str] = collections.Counter()
     steps: collections.Counter[str] = collections.Counter()

@@ -272,7 +272,8 @@ def test_episode_log_rejects_a_corrupt_line(tmp_path: Path) -> None:
 def test_planning_profile_matches_the_harness_and_applies_overrides(smoke_run: Path, tmp_path: Path) -> None:
     """``scripts/profile_planning.py`` (the README's planning-cost figures) plans as the harness does: same plan
     lengths and planning env steps as the recorded SLAP episodes, every simulated step counted once, and a
-    shortcut step limit caps every shortcut simulation. Bad values exit 2 naming them."""
+    shortcut step limit caps every shortcut simulation; ``--graph-only`` counts the same graphs' edges without
+    simulating. Bad values exit 2 naming them."""
     import shutil
 
     script = Path(__file__).resolve().parents[1] / "scripts" / "profile_planning.py"
@@ -306,6 +307,14 @@ def test_planning_profile_matches_the_harness_and_applies_overrides(smoke_run: P
         for kind, n in row["simulations"].items():
             if kind.startswith("shortcut"):
                 assert row["simulated_steps"][kind] <= 3 * n
+    # --graph-only sizes the same graphs without simulating (step limit total: every shortcut edge at t_eval)
+    t_eval = 50  # the Obstacle 2D planner's
+    for row, sized in zip(capped, profile(usable, "--graph-only"), strict=True):
+        assert sized["task_seed"] == row["task_seed"] and sized["nodes"] == row["graph"]["nodes"]
+        assert sized["shortcut_edges"] == row["graph"]["shortcut_edges"] > 0
+        assert sized["option_edges"] == row["graph"]["edges"] - row["graph"]["shortcut_edges"]
+        assert sized["shortcut_step_limit_total"] == t_eval * sized["shortcut_edges"]
+        assert 0 < sized["shortcut_sources"] <= sized["shortcut_pairs"] <= sized["shortcut_edges"]
     base = [sys.executable, str(script), "--env", "obstacle2d", "--library", str(library)]
     bad = subprocess.run([*base, "--shortcut-max-steps", "0"], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "--shortcut-max-steps must be at least 1, got 0" in bad.stderr

@@ -93,7 +93,8 @@ class AbstractPlanner:
         self.shortcuts = shortcuts
         self.simulator = EdgeSimulator(system, config.t_eval)
 
-    def plan(self, state: np.ndarray, atoms: frozenset) -> tuple[PlanningGraph, Plan | None]:
+    def graph(self, atoms: frozenset) -> PlanningGraph:
+        """The planning graph from abstract state ``atoms``: BFS with the options, then the shortcut edges."""
         system = self.system
         graph = build_graph(
             atoms, system.goal(), system.ground_operators, option_controller_factory(system), self.config.max_nodes
@@ -101,6 +102,10 @@ class AbstractPlanner:
         if self.shortcuts is not None:
             for edge in self.shortcuts(graph):
                 graph.add_edge(edge)
+        return graph
+
+    def plan(self, state: np.ndarray, atoms: frozenset) -> tuple[PlanningGraph, Plan | None]:
+        graph = self.graph(atoms)
 
         def simulate(edge: Edge, start: np.ndarray, path: tuple[int, ...], budget: int | None) -> EdgeOutcome | None:
             limits = [n for n in (edge.max_steps, budget) if n is not None]
@@ -110,7 +115,7 @@ class AbstractPlanner:
 
         # the per-step replanner looks up ways on in the simulated edge costs: keep that table complete
         plan = shortest_plan_or_options(graph, 0, state, simulate, self.config.max_expansions_per_node,
-                                        skip_dead_arrivals=not system.replan_every_step)
+                                        skip_dead_arrivals=not self.system.replan_every_step)
         return graph, plan
 
     def solve(self, env: SlapEnv, task_seed: int, on_step: StepHook | None = None) -> Episode:
