@@ -13,7 +13,13 @@ reach its exact target abstract state at least ``k_rollout`` times in ``n_rollou
 
 The rollout probe runs such rollouts from that state under several kinds of random actions and prints,
 per kind, a histogram of the most toys that were in the bin at once (checked every 10 steps and at the
-end) and how many rollouts had all of them there:
+end) and how many rollouts had all of them there. It also asks whether a rollout that gets one toy into
+the bin reaches the *one-toy push* shortcut's exact target (the start state with only that toy moved from
+the table into the bin: ``exact_one_toy_push`` counts such rollouts), and, at the checks where one toy is in
+the bin but the state is not that target, which atoms differ (``one_toy_mismatches``: ``+atom`` holds but
+the target lacks it, ``-atom`` the target needs it; the 8 most frequent, counted per check).
+``wiper_held_throughout`` counts the rollouts that still hold the wiper at every check. The kinds of random
+actions:
 
 - ``iid``: a fresh uniform action every step (what pruning uses);
 - ``repeatK``: a uniform action held for K steps (temporally extended exploration);
@@ -33,6 +39,7 @@ as if pruning had kept it. One JSON line each.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import tempfile
 import time
@@ -90,10 +97,15 @@ def planar_action(state: object, unit_xy: np.ndarray, height: float, grip: float
 
 
 def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, kind: str, rollouts: int,
-                   steps: int, seed: int) -> dict[str, object]:
+                   steps: int, seed: int, source: AbstractState) -> dict[str, object]:
     low, high = system.action_space.low, system.action_space.high
     bin_ = next(o for o in system.objects if o.name == "bin")
     in_bin = [system.atom_table.index[GroundAtom("On", (o, bin_))] for o in system.movables if o.name != "wiper"]
+    one_toy = [sweep_target(system, source, 1, k) for k in range(len(in_bin))]  # each toy pushed in alone
+    exact = 0  # rollouts in which some one-toy push target held exactly at a check
+    holding = system.atom_table.index[next(a for a in source if a.predicate == "Holding")]
+    kept = 0  # rollouts that still hold the wiper at every check
+    mismatch: collections.Counter[str] = collections.Counter()  # one toy in the bin, yet not its exact target
     system.set_state(env, start[None])  # type: ignore[arg-type]
     grip = grip_command(system, system.perceive(env))  # type: ignore[arg-type]
     height = float(_CleanupScene(system.perceive(env)).ref[2][2])  # type: ignore[arg-type]
@@ -105,7 +117,7 @@ def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, k
     started = time.perf_counter()
     for _ in range(rollouts):
         system.set_state(env, start[None])  # type: ignore[arg-type]
-        action, ou, best = rng.uniform(low, high), np.zeros_like(low), 0
+        action, ou, best, hit, held = rng.uniform(low, high), np.zeros_like(low), 0, False, True
         for t in range(steps):
             action, ou = random_action(kind.removeprefix("planar_"), t, action, ou, rng, low, high)
             if planar:
@@ -115,17 +127,30 @@ def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, k
                 sent[-1] = grip  # pruning's keep_grip: the wiper stays held
             env.step(sent[None])  # type: ignore[attr-defined]
             if t % 10 == 9 or t == steps - 1:
-                mask = system.atom_masks(system.perceive(env))[0]  # type: ignore[arg-type]
+                obs = system.perceive(env)  # type: ignore[arg-type]
+                mask = system.atom_masks(obs)[0]
                 best = max(best, int(mask[in_bin].sum()))
+                held &= bool(mask[holding])
+                if int(mask[in_bin].sum()) == 1:
+                    atoms = system.abstract(obs)[0]
+                    target = one_toy[int(np.flatnonzero(np.asarray(mask[in_bin]))[0])]
+                    hit |= atoms == target
+                    mismatch.update([f"+{a}" for a in atoms - target] + [f"-{a}" for a in target - atoms])
         most.append(best)
+        exact += hit
+        kept += held
     return {"noise": kind, "rollouts": rollouts, "steps": steps,
             "most_toys_in_bin_histogram": np.bincount(most, minlength=len(in_bin) + 1).tolist(),
-            "all_toys": int(sum(m == len(in_bin) for m in most)), "wall_clock_s": round(time.perf_counter() - started, 1)}
+            "all_toys": int(sum(m == len(in_bin) for m in most)), "exact_one_toy_push": exact,
+            "wiper_held_throughout": kept, "one_toy_mismatches": dict(mismatch.most_common(8)),
+            "wall_clock_s": round(time.perf_counter() - started, 1)}
 
 
-def sweep_target(system: CleanupTableSystem, source: AbstractState, n_toys: int) -> AbstractState:
+def sweep_target(system: CleanupTableSystem, source: AbstractState, n_toys: int,
+                 first: int = 0) -> AbstractState:
+    """``source`` with toys ``first .. first + n_toys - 1`` moved from the table into the bin."""
     table, bin_ = (next(o for o in system.objects if o.name == n) for n in ("table", "bin"))
-    toys = [o for o in system.movables if o.name != "wiper"][:n_toys]
+    toys = [o for o in system.movables if o.name != "wiper"][first:first + n_toys]
     return frozenset((source - {GroundAtom("On", (t, table)) for t in toys}) | {GroundAtom("On", (t, bin_)) for t in toys})
 
 
@@ -169,7 +194,7 @@ def main() -> None:
         sources.append(atoms)
         for kind in args.noise if args.rollouts > 0 else ():
             print(json.dumps({"task": task, **probe_rollouts(system, env, state, kind, args.rollouts, args.steps,
-                                                             args.seed)}), flush=True)
+                                                             args.seed, atoms)}), flush=True)
     if args.train_toys:
         if any(s != sources[0] for s in sources):
             raise SystemExit("the probed tasks' wiper-held abstract states differ; train on one task at a time")

@@ -377,6 +377,8 @@ def test_sweep_exploration_probe() -> None:
     for row in rows:
         assert row["task"] == 0 and len(row["most_toys_in_bin_histogram"]) == 4
         assert sum(row["most_toys_in_bin_histogram"]) == 2 and 0 <= row["all_toys"] <= 2
+        assert 0 <= row["exact_one_toy_push"] <= 2 and isinstance(row["one_toy_mismatches"], dict)
+        assert 0 <= row["wiper_held_throughout"] <= 2
     for noise in ("pink", "planar_pink"):
         bad = subprocess.run([sys.executable, str(script), "--noise", noise], capture_output=True, text=True,
                              timeout=300)
@@ -398,3 +400,5 @@ def test_sweep_target_moves_only_the_toys_into_the_bin(cleanup: CleanupTableSyst
     target = probe.sweep_target(cleanup, source, 2)
     assert source - target == {a("On", DUCK, TABLE), a("On", DINO, TABLE)}
     assert target - source == {a("On", DUCK, BIN), a("On", DINO, BIN)}
+    second = probe.sweep_target(cleanup, source, 1, first=1)  # the one-toy push of the second toy
+    assert source - second == {a("On", DINO, TABLE)} and second - source == {a("On", DINO, BIN)}
