@@ -504,15 +504,22 @@ def test_shortcut_provider_adds_parallel_samples_then_retries():
 def test_the_seed0_obstacle2d_library_replans_the_leaderboard_episodes() -> None:
     """The planner reproduces the committed Obstacle 2D SLAP entry: with the seed-0 `default` library that
     training writes (its manifest, object types and learned policies are in tests/data), every test-split
-    episode has the recorded plan length and exactly the recorded actions. A change to the search that alters
-    plans fails here (one did: a single label per shortcut without an expansion cap made task 10002 23 steps)."""
+    episode has the recorded plan length, the recorded abstract plan (edges and their steps) and the recorded
+    actions. A change to the search that alters plans fails here (one did: a single label per shortcut
+    without an expansion cap made task 10002 23 steps).
+
+    The actions are compared to within float drift, not bit for bit: torch's CPU kernels differ between
+    processors, and on an AMD EPYC (AVX2) the policies' actions differ from the recorded ones by up to
+    0.005 (task 10004) while every plan stays the same."""
     import json
     from pathlib import Path
+
+    import numpy as np
 
     from slap_bench import slap
     from slap_bench.harness.envs import ENVS
     from slap_bench.harness.presets import PRESETS
-    from slap_bench.harness.results import encode_actions
+    from slap_bench.harness.results import decode_actions
 
     root = Path(__file__).resolve().parents[1]
     entry = json.loads((root / "leaderboards" / "obstacle2d" / "slap-default-test.json").read_text())
@@ -524,4 +531,8 @@ def test_the_seed0_obstacle2d_library_replans_the_leaderboard_episodes() -> None
         env = system.make_env(1)
         episode = planner.solve(env, recorded["task_seed"])
         assert (episode.task_seed, episode.plan_length) == (recorded["task_seed"], recorded["plan_length"])
-        assert encode_actions(episode.actions)[1] == recorded["actions_sha256"], recorded["task_seed"]
+        assert [(s.label, s.steps) for s in episode.segments] == [
+            (s["edge"], s["steps"]) for s in recorded["abstract_plan"]], recorded["task_seed"]
+        actions = np.asarray(episode.actions, dtype=np.float32)
+        expected = np.asarray(decode_actions(recorded["actions_b64"], actions.shape[1]))
+        np.testing.assert_allclose(actions, expected, rtol=0, atol=0.02, err_msg=str(recorded["task_seed"]))
