@@ -103,7 +103,8 @@ def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, k
     in_bin = [system.atom_table.index[GroundAtom("On", (o, bin_))] for o in system.movables if o.name != "wiper"]
     one_toy = [sweep_target(system, source, 1, k) for k in range(len(in_bin))]  # each toy pushed in alone
     exact = 0  # rollouts in which some one-toy push target held exactly at a check
-    holding = system.atom_table.index[next(a for a in source if a.predicate == "Holding")]
+    robot, wiper = (next(o for o in system.objects if o.name == n) for n in ("robot", "wiper"))
+    holding = system.atom_table.index[GroundAtom("Holding", (robot, wiper))]
     kept = 0  # rollouts that still hold the wiper at every check
     mismatch: collections.Counter[str] = collections.Counter()  # one toy in the bin, yet not its exact target
     system.set_state(env, start[None])  # type: ignore[arg-type]
@@ -129,9 +130,10 @@ def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, k
             if t % 10 == 9 or t == steps - 1:
                 obs = system.perceive(env)  # type: ignore[arg-type]
                 mask = system.atom_masks(obs)[0]
-                best = max(best, int(mask[in_bin].sum()))
+                toys_in = int(mask[in_bin].sum())
+                best = max(best, toys_in)
                 held &= bool(mask[holding])
-                if int(mask[in_bin].sum()) == 1:
+                if toys_in == 1:
                     atoms = system.abstract(obs)[0]
                     target = one_toy[int(np.flatnonzero(np.asarray(mask[in_bin]))[0])]
                     hit |= atoms == target
