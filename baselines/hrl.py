@@ -156,7 +156,7 @@ def hrl_skills(system: Any, skills: str, task_seed: int, env: Any = None) -> tup
     env = system.make_env(1) if own else env
     try:
         system.reset(env, task_seed)
-        return statically_possible(system, system.abstract(system.perceive(env))[0])
+        return statically_possible(system, system.abstract_state(env))
     finally:
         if own:
             env.close()

@@ -66,12 +66,12 @@ def wiper_held_state(system: CleanupTableSystem, env: object, task_seed: int) ->
     system.reset(env, task_seed)  # type: ignore[arg-type]
     controllers = option_controller_factory(system)
     for name in ("Reach", "Grasp"):
-        atoms = system.abstract(system.perceive(env))[0]  # type: ignore[arg-type]
+        atoms = system.abstract_state(env)  # type: ignore[arg-type]
         op = next(op for op in system.ground_operators
                   if op.name == name and "wiper" in [o.name for o in op.objects] and op.applicable(atoms))
         if not run_controller(system, env, controllers(op)(), op.apply(atoms), 100).reached:  # type: ignore[arg-type]
             raise RuntimeError(f"task {task_seed}: {op} did not reach its target")
-    return system.get_state(env)[0], system.abstract(system.perceive(env))[0]  # type: ignore[arg-type]
+    return system.get_state(env)[0], system.abstract_state(env)  # type: ignore[arg-type]
 
 
 def random_action(kind: str, t: int, previous: np.ndarray, ou: np.ndarray, rng: np.random.Generator,

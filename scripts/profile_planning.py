@@ -35,6 +35,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from slap_bench import slap
+from slap_bench.abstractions.skills import SkillController
 from slap_bench.abstractions.system import System
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.presets import PRESETS
@@ -77,7 +78,7 @@ def graph_size(planner: AbstractPlanner, system: System, task_seed: int) -> dict
     """Size of task ``task_seed``'s planning graph with the planner's shortcut edges (no simulation)."""
     env = system.make_env(1)
     system.reset(env, task_seed)
-    atoms = system.abstract(system.perceive(env))[0]
+    atoms = system.abstract_state(env)
     env.close()
     started = time.perf_counter()
     graph = planner.graph(atoms)
@@ -116,7 +117,7 @@ def main(argv: list[str] | None = None) -> None:
 
     def counted_run(controller, start, target, max_steps=None):  # type: ignore[no-untyped-def]
         rollout = run(controller, start, target, max_steps)
-        shortcut = controller.label.startswith("shortcut")
+        shortcut = not isinstance(controller, SkillController)  # options run skills; learned edges run policies
         kind = ("shortcut" if shortcut else "option") + ("_ok" if rollout.reached else "_fail")
         limit = full_limit if shortcut else planner.config.t_eval
         if max_steps is not None and max_steps < limit:

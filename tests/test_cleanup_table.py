@@ -58,7 +58,7 @@ def initial_state(system: CleanupTableSystem, env: CleanupTableEnv, seed: int) -
 
 def run_op(system: CleanupTableSystem, env: CleanupTableEnv, name: str, max_steps: int = 100):
     op = next(o for o in system.ground_operators if str(o) == name)
-    atoms = system.abstract(system.perceive(env))[0]
+    atoms = system.abstract_state(env)
     assert op.applicable(atoms), (name, sorted(map(str, atoms)))
     return run_controller(system, env, SkillController(system.skill(op.name), op), op.apply(atoms), max_steps)
 
@@ -355,7 +355,7 @@ def test_sweeping_with_the_held_wiper_is_possible(
     for _ in range(10):  # hold still while the toys come to rest
         now = _CleanupScene(cleanup.perceive(cleanup_env))
         cleanup_env.step(ArmSkill._move(now, now.tcp, None, -1.0)[None])
-    atoms = cleanup.abstract(cleanup.perceive(cleanup_env))[0]
+    atoms = cleanup.abstract_state(cleanup_env)
     assert {a("On", o, BIN) for o in (DUCK, DINO, ROBOT_TOY)} | {a("Holding", ROBOT, WIPER)} <= atoms
 
 

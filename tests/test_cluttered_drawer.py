@@ -66,7 +66,7 @@ def initial_state(system: ClutteredDrawerSystem, env: ClutteredDrawerEnv, seed: 
 
 def run_op(system: ClutteredDrawerSystem, env: ClutteredDrawerEnv, name: str, max_steps: int = 100):
     op = next(o for o in system.ground_operators if str(o) == name)
-    atoms = system.abstract(system.perceive(env))[0]
+    atoms = system.abstract_state(env)
     assert op.applicable(atoms), (name, sorted(map(str, atoms)))
     return run_controller(system, env, SkillController(system.skill(op.name), op), op.apply(atoms), max_steps)
 
@@ -378,7 +378,7 @@ def test_hrl_activations_only_for_statically_possible_skills(drawer: ClutteredDr
     from slap_bench.baselines.presets import baseline_presets
 
     drawer.reset(drawer_env, 0)
-    atoms = drawer.abstract(drawer.perceive(drawer_env))[0]
+    atoms = drawer.abstract_state(drawer_env)
     static = static_predicates(drawer)
     assert {"IsMovable", "IsTargetObject", "IsDrawer", "IsTable"} <= static
     assert not static & {"Holding", "On", "ReadyPick", "BlockingLeft"}

@@ -231,7 +231,7 @@ def test_free_floor_spot_avoids_region_and_blocks(o2d_system2):
 
 # ---- Pure Planning end to end -------------------------------------------------------------------------------
 def goal_holds(system, env) -> bool:
-    return system.goal() <= system.abstract(system.perceive(env))[0]
+    return system.goal() <= system.abstract_state(env)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -387,7 +387,7 @@ def test_occluded_blocks_are_simulated_but_not_perceived():
     assert all(d0 not in atom.objects for atom in atoms)
     assert all(d0 not in op.objects for op in system.ground_operators)
     visible = Obstacle2DSystem(num_distractors=1)
-    full_atoms = visible.abstract(visible.perceive(env))[0]
+    full_atoms = visible.abstract_state(env)
     assert {x for x in full_atoms if d0 not in x.objects} == atoms
     assert any(d0 in x.objects for x in full_atoms)
 

@@ -66,7 +66,7 @@ def initial_state(system: ObstacleTowerSystem, env: ObstacleTowerEnv, seed: int)
 
 def run_op(system: ObstacleTowerSystem, env: ObstacleTowerEnv, name: str, max_steps: int = 150):
     op = next(o for o in system.ground_operators if str(o) == name)
-    atoms = system.abstract(system.perceive(env))[0]
+    atoms = system.abstract_state(env)
     assert op.applicable(atoms), (name, sorted(map(str, atoms)))
     return run_controller(system, env, SkillController(system.skill(op.name), op), op.apply(atoms), max_steps)
 
@@ -297,7 +297,7 @@ def test_grasp_survives_fast_motion(tower: ObstacleTowerSystem, tower_env: Obsta
     initial_state(tower, tower_env, 4)
     op = next(o for o in tower.ground_operators if str(o) == "Pick(robot, T, table)")
     controller = SkillController(tower.skill("Pick"), op)
-    atoms = tower.abstract(tower.perceive(tower_env))[0]
+    atoms = tower.abstract_state(tower_env)
     assert run_controller(tower, tower_env, controller, op.apply(atoms), 150).reached
     for _ in range(4):  # the skill keeps lifting: clear of the table before shaking
         tower_env.step(controller.act(tower.perceive(tower_env))[None])

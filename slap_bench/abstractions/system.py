@@ -103,6 +103,10 @@ class System(ABC):
     def abstract(self, state: ObjectCentricState) -> list[AbstractState]:
         return self.atom_table.abstract(state)
 
+    def abstract_state(self, env: SlapEnv) -> AbstractState:
+        """The abstract state env 0 is in now (perceive, then abstract)."""
+        return self.abstract(self.perceive(env))[0]
+
     def atom_masks(self, state: ObjectCentricState) -> np.ndarray:
         """``(B, n_atoms)`` truth table of all ground atoms, as numpy."""
         return to_numpy(self.atom_table.evaluate(state))
@@ -142,7 +146,7 @@ class System(ABC):
         """The current task of ``env`` (env 0) as a PDDL problem of this system's domain."""
         from slap_bench.abstractions.operators import pddl_problem
 
-        init = self.abstract(self.perceive(env))[0]
+        init = self.abstract_state(env)
         return pddl_problem(self.domain, name, self.objects, init, self.goal())
 
     def describe(self) -> dict[str, Any]:

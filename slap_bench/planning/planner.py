@@ -129,7 +129,7 @@ class AbstractPlanner:
         for attempt in range(self.config.max_replans + 1):
             episode.replans = attempt
             state = system.get_state(env)[0]
-            atoms = system.abstract(system.perceive(env))[0]
+            atoms = system.abstract_state(env)
             started = time.perf_counter()
             graph, plan = self.plan(state, atoms)
             episode.planning_time_s += time.perf_counter() - started

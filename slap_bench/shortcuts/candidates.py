@@ -142,7 +142,7 @@ def _explore_tasks(
     for seed in task_seeds:
         system.reset(env, seed)
         state0 = system.get_state(env)[0]
-        atoms0 = system.abstract(system.perceive(env))[0]
+        atoms0 = system.abstract_state(env)
         graph = _task_graph(system, atoms0, max_nodes)
 
         def simulate(edge: Edge, start: np.ndarray, path: tuple[int, ...], graph: PlanningGraph = graph):
