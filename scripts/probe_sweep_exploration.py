@@ -5,6 +5,8 @@
     python scripts/probe_sweep_exploration.py --noise planar_ou planar_repeat100          # tool-plane noise
     python scripts/probe_sweep_exploration.py --tasks 0 1 2 3 4 5 6 7 8 9 --rollouts 0 --train-toys 3
                                                       # PPO on the 3-toy sweep, pruning bypassed
+    python scripts/probe_sweep_exploration.py --tasks 0 1 2 3 4 5 6 7 8 9 --rollouts 0 --train-toys 1 \
+        --train-actions tool_plane                    # ... on the 1-toy push, the policy sliding the tool
 
 Cleanup Table's sweep shortcut starts where Reach(wiper) and Grasp(wiper) leave the robot: the wiper held
 low on the -y half, every toy on the table between it and the bin. Pruning keeps a shortcut only if
@@ -33,13 +35,15 @@ actions:
 ``--train-toys N`` then trains SLAP's shortcut PPO (the Cleanup ``default`` preset's settings: 300-step
 episodes, 4 envs, rollout 300, batch 100, its step budget, give-up rule and evaluation) on the shortcut from
 that state to "the first N toys in the bin, the wiper still held", from the states of all the probed tasks,
-as if pruning had kept it. One JSON line each.
+as if pruning had kept it; ``--train-actions tool_plane`` gives that policy the Panda tasks' tool-plane
+action map (``slap_bench/tasks/panda/tool_plane.py``) instead of joint deltas. One JSON line each.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import functools
 import json
 import tempfile
 import time
@@ -157,16 +161,17 @@ def sweep_target(system: CleanupTableSystem, source: AbstractState, n_toys: int,
 
 
 def probe_training(system: CleanupTableSystem, states: Sequence[np.ndarray], source: AbstractState,
-                   n_toys: int, seed: int) -> dict[str, object]:
+                   n_toys: int, seed: int, actions: str = "joint") -> dict[str, object]:
     slap = PRESETS["cleanup_table"]["default"].slap
     target = sweep_target(system, source, n_toys)
     relevant = {a.objects[0] for a in target ^ source}
     with tempfile.TemporaryDirectory() as out:
-        job = TrainingJob(f"sweep{n_toys}", CleanupTableSystem, target, np.stack(states),
+        factory = functools.partial(CleanupTableSystem, **system.env_kwargs)
+        job = TrainingJob(f"sweep{n_toys}", factory, target, np.stack(states),
                           system.policy_objects(relevant), slap.shortcut_horizon, slap.keep_grip,
-                          system.action_space.shape[0] - 1, True, slap.ppo, seed, out)
+                          system.action_space.shape[0] - 1, True, slap.ppo, seed, out, actions)
         result = train_shortcut(job)
-    return {"toys_in_target": n_toys, "env_steps": result.env_steps, "stopped": result.stopped,
+    return {"toys_in_target": n_toys, "actions": actions, "env_steps": result.env_steps, "stopped": result.stopped,
             "train_success": result.train_success, "eval_success": result.eval_success,
             "wall_clock_s": round(result.wall_clock_s, 1)}
 
@@ -178,6 +183,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300, help="steps per rollout (pruning's t_rollout)")
     parser.add_argument("--noise", nargs="+", default=list(NOISE_KINDS), help=f"kinds of random actions: {NOISE_KINDS}")
     parser.add_argument("--train-toys", type=int, default=0, help="also train PPO on the N-toy sweep (0: no)")
+    parser.add_argument("--train-actions", default="joint", choices=("joint", *CleanupTableSystem.policy_action_kinds),
+                        help="the trained policy's action map (tool_plane: the tool slides at its height)")
+    parser.add_argument("--friction", type=float, help="the task's friction kwarg (default: the task's 0.9)")
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
     train = set(get_split("cleanup_table", "train").task_seeds)
@@ -187,7 +195,7 @@ def main() -> None:
         base = kind.removeprefix("planar_")
         if base not in ("iid", "ou") and not (base.startswith("repeat") and base[len("repeat"):].isdigit()):
             parser.error(f"unknown noise {kind!r}; valid: {', '.join(NOISE_KINDS)} (repeatK for any K, planar_ before any)")
-    system = CleanupTableSystem()
+    system = CleanupTableSystem(**({} if args.friction is None else {"friction": args.friction}))
     env = system.make_env(1)
     states, sources = [], []
     for task in args.tasks:
@@ -200,7 +208,7 @@ def main() -> None:
     if args.train_toys:
         if any(s != sources[0] for s in sources):
             raise SystemExit("the probed tasks' wiper-held abstract states differ; train on one task at a time")
-        print(json.dumps(probe_training(system, states, sources[0], args.train_toys, 0)), flush=True)
+        print(json.dumps(probe_training(system, states, sources[0], args.train_toys, 0, args.train_actions)), flush=True)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ import json
 import multiprocessing as mp
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +41,9 @@ class SlapConfig:
     ppo: PPOConfig
     shortcut_horizon: int
     keep_grip: bool = False
+    # the shortcut policies' action map: "joint" (the env's joint-delta box) or one of the system's
+    # policy_action_kinds (the Panda tasks' "tool_plane"); pruning's random actions go through it too
+    shortcut_actions: str = "joint"
     stochastic_policies: bool = True  # sample (seeded per start state) instead of taking the mean
     shortcut_attempts: int = 3  # seeded samples of a stochastic shortcut tried per node pair at planning
     shortcut_retries: int = 0  # further samples per node pair, each tried only while all earlier ones failed
@@ -59,8 +62,10 @@ class SlapConfig:
 
     def data_fingerprint(self, train_seeds: list[int], seed: int) -> str:
         """What the candidate data depends on: reuse cached data only if this matches."""
-        key = {"train_seeds": train_seeds, "seed": seed, "pruning": asdict(self.pruning), "keep_grip": self.keep_grip,
-               "t_eval": self.planner.t_eval, "max_nodes": self.planner.max_nodes}
+        key = {"train_seeds": train_seeds, "seed": seed, "pruning": self.pruning.fingerprint_fields(),
+               "keep_grip": self.keep_grip, "t_eval": self.planner.t_eval, "max_nodes": self.planner.max_nodes}
+        if self.shortcut_actions != "joint":  # only when set, so earlier libraries stay valid
+            key["shortcut_actions"] = self.shortcut_actions
         if self.max_path_simulations is not None:  # only when set, so earlier libraries stay valid
             key["max_path_simulations"] = self.max_path_simulations
         if self.prune_max_sources is not None:
@@ -148,7 +153,7 @@ def train(
         wall["collect"] = time.perf_counter() - started
         steps["collect"] = data.env_steps
         started = time.perf_counter()
-        pruning = replace(config.pruning, keep_grip=config.keep_grip)
+        pruning = replace(config.pruning, keep_grip=config.keep_grip, actions=config.shortcut_actions)
         to_roll = valuable_sources(data.candidates, config.prune_max_sources)
         hits, steps["prune"] = parallel_rollout_hits(system_factory, to_roll, pruning, seed, workers)
         wall["prune"] = time.perf_counter() - started
@@ -197,6 +202,7 @@ def train(
             cand.id, system_factory, cand.target, cand.start_states,
             system.policy_objects(cand.relevant_objects), config.shortcut_horizon, config.keep_grip,
             grip_index, config.stochastic_policies, ppo, _seed_for(seed, cand.id), str(out_dir / cand.id),
+            config.shortcut_actions,
         )
 
     def record(result: TrainingResult) -> None:
@@ -210,6 +216,7 @@ def train(
                 "policy_objects": [o.name for o in system.policy_objects(cand.relevant_objects)],
                 "policy": f"{cand.id}/policy.pt",
                 "policy_sha256": result.policy_sha256,
+                "actions": config.shortcut_actions,
                 "env_steps": result.env_steps,
                 "wall_clock_s": round(result.wall_clock_s, 3),
                 "train_success": result.train_success,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -10,9 +11,15 @@ import pytest
 import torch
 
 from slap_bench.abstractions.skills import SkillController
-from slap_bench.abstractions.structs import GroundAtom, Object
+from slap_bench.abstractions.structs import GroundAtom, Object, format_atoms
+from slap_bench.io import atomic_write_json, sha256_file
 from slap_bench.planning.planner import AbstractPlanner, PlannerConfig
 from slap_bench.planning.simulation import run_controller
+from slap_bench.shortcuts.candidates import ShortcutCandidate, shortcut_id
+from slap_bench.shortcuts.library import FORMAT_VERSION, Manifest, load_library
+from slap_bench.shortcuts.mdp import PolicyController, grip_command, shortcut_actions
+from slap_bench.shortcuts.pruning import PruningConfig, rollout_hits
+from slap_bench.shortcuts.training import build_policy
 from slap_bench.tasks.cleanup_table.env import (
     ABOVE_Z,
     BIN_FLOOR_TOP,
@@ -29,6 +36,7 @@ from slap_bench.tasks.cleanup_table.system import BIN, ROBOT, TABLE, WIPER, Clea
 from slap_bench.tasks.obstacle_tower.env import ROBOT_BASE
 from slap_bench.tasks.obstacle_tower.system import ArmSkill, hold_action
 from slap_bench.tasks.panda import ik
+from slap_bench.tasks.panda.tool_plane import TOOL_PLANE_STEP, controller_tcp
 
 DUCK, DINO, ROBOT_TOY = (Object(n, "obj") for n in ("duck", "dinosaur", "robot_toy"))
 
@@ -357,6 +365,82 @@ def test_sweeping_with_the_held_wiper_is_possible(
         cleanup_env.step(ArmSkill._move(now, now.tcp, None, -1.0)[None])
     atoms = cleanup.abstract_state(cleanup_env)
     assert {a("On", o, BIN) for o in (DUCK, DINO, ROBOT_TOY)} | {a("Holding", ROBOT, WIPER)} <= atoms
+
+
+@pytest.fixture(scope="module")
+def wiper_held(cleanup: CleanupTableSystem, cleanup_env: CleanupTableEnv) -> np.ndarray:
+    """Task 0 after Reach(wiper) and Grasp(wiper): where the sweep shortcuts start."""
+    initial_state(cleanup, cleanup_env, 0)
+    assert run_op(cleanup, cleanup_env, "Reach(robot, wiper)").reached
+    assert run_op(cleanup, cleanup_env, "Grasp(robot, wiper, table)").reached
+    return cleanup.get_state(cleanup_env)[0]
+
+
+def test_tool_plane_actions_slide_the_held_wiper(
+    cleanup: CleanupTableSystem, cleanup_env: CleanupTableEnv, wiper_held: np.ndarray
+) -> None:
+    """The ``tool_plane`` action map moves the commanded TCP by ``TOOL_PLANE_STEP`` per step and axis at
+    the start state's height and yaw, repeats its grip command, and emits actions of the shared box."""
+    cleanup.set_state(cleanup_env, wiper_held[None])
+    actions = shortcut_actions(cleanup, "tool_plane")
+    assert actions.dim == 2
+    state = cleanup.perceive(cleanup_env)
+    actions.reset(state)
+    grip = grip_command(cleanup, state)
+    _, _, start, yaw = controller_tcp(state)
+    for _ in range(20):
+        action = actions(state, np.array([0.5, 1.0]))
+        assert action.shape == (8,) and np.abs(action).max() <= 1.0 and action[7] == grip
+        np.testing.assert_array_equal(actions(state, np.array([[0.5, 1.0]])), action[None])  # batched: (B, 2)
+        cleanup_env.step(action[None])
+        state = cleanup.perceive(cleanup_env)
+    _, _, end, end_yaw = controller_tcp(state)
+    moved = (end - start)[0].numpy()
+    np.testing.assert_allclose(moved, [20 * 0.5 * TOOL_PLANE_STEP, 20 * TOOL_PLANE_STEP, 0.0], atol=0.01)
+    assert abs(float(end_yaw[0] - yaw[0])) < 0.02
+    assert a("Holding", ROBOT, WIPER) in cleanup.abstract_state(cleanup_env)
+    with pytest.raises(ValueError, match="valid: joint, tool_plane"):
+        shortcut_actions(cleanup, "planar")
+
+
+def test_pruning_rolls_out_through_the_tool_plane_map(cleanup: CleanupTableSystem, wiper_held: np.ndarray) -> None:
+    """Pruning's random actions can go through a policy action map, with OU noise: a few tool-plane steps
+    keep the wiper held (the source is hit at once), and no rollout reaches the empty abstract state."""
+    source = atoms_of(cleanup, wiper_held)
+    same = ShortcutCandidate(shortcut_id(source, source), source, source, wiper_held[None])
+    never = ShortcutCandidate(shortcut_id(source, frozenset()), source, frozenset(), wiper_held[None])
+    config = PruningConfig(n_rollout=2, t_rollout=3, k_rollout=1, actions="tool_plane", noise="ou")
+    hits, steps = rollout_hits(cleanup, [same, never], config, seed=0)
+    assert hits == {same.id: 2, never.id: 0} and steps == 2 * 3
+    with pytest.raises(ValueError, match="unknown shortcut action kind 'wrist'.*valid: joint, tool_plane"):
+        rollout_hits(cleanup, [same], replace(config, actions="wrist"), seed=0)
+
+
+def test_library_loads_a_tool_plane_policy(cleanup: CleanupTableSystem, wiper_held: np.ndarray, tmp_path) -> None:
+    """A manifest entry records its policy's action map; the library builds the policy with that map's
+    action size, and its controller emits the env's 8-D actions."""
+    objects = cleanup.policy_objects({WIPER})
+    obs_dim = sum(cleanup.feature_dim(o.type) for o in objects)
+    net_arch = (8, 8)
+    (tmp_path / "sc").mkdir()
+    torch.save(build_policy(obs_dim, 2, net_arch).state_dict(), tmp_path / "sc" / "policy.pt")
+    atomic_write_json(tmp_path / "data.json", {"version": FORMAT_VERSION, "candidates": [],
+                                               "object_types": {o.name: o.type for o in cleanup.objects}})
+    source = atoms_of(cleanup, wiper_held)
+    entry = {"status": "done", "source": format_atoms(source), "target": format_atoms(source),
+             "policy_objects": [o.name for o in objects], "policy": "sc/policy.pt",
+             "policy_sha256": sha256_file(tmp_path / "sc" / "policy.pt"), "eval_success": 1.0, "actions": "tool_plane"}
+    Manifest(tmp_path).record("sc", entry)
+    (learned,) = load_library(tmp_path, cleanup, net_arch)
+    assert learned.actions == "tool_plane" and learned.policy.action_space.shape == (2,)
+    controller = PolicyController(cleanup, learned.policy, learned.policy_objects, "sc", actions=learned.actions)
+    state = cleanup.state_from_array(wiper_held[None])
+    controller.reset(state)
+    action = controller.act(state)
+    assert action.shape == (8,) and action[7] == grip_command(cleanup, state)
+    Manifest(tmp_path).record("sc", {**entry, "actions": "wrist"})
+    with pytest.raises(ValueError, match="'wrist'.*valid: joint, tool_plane"):
+        load_library(tmp_path, cleanup, net_arch)
 
 
 def test_sweep_exploration_probe() -> None:

@@ -190,6 +190,22 @@ def test_rollout_hits_known_outcomes(o2d_system, n_rollout, batch_size, expected
     assert kept == [same] and same.rollout_hits == expected and never.rollout_hits == 0
 
 
+def test_rollout_hits_with_ou_noise(o2d_system):
+    """OU noise in the env's box: seeded, same known outcomes; an unknown noise names the valid ones; the
+    new fields join the data fingerprint only when set, so candidate data made before them still matches."""
+    same, never = known_candidates(o2d_system)
+    cfg = PruningConfig(n_rollout=6, t_rollout=2, k_rollout=1, noise="ou")
+    hits, steps = rollout_hits(o2d_system, [same, never], cfg, seed=3)
+    assert hits == {same.id: 6, never.id: 0} and steps == 12
+    assert rollout_hits(o2d_system, [same, never], cfg, seed=3) == (hits, steps)
+    with pytest.raises(ValueError, match="unknown pruning noise 'pink'; valid: iid, ou"):
+        PruningConfig(n_rollout=6, t_rollout=2, k_rollout=1, noise="pink")
+    iid = PruningConfig(n_rollout=6, t_rollout=2, k_rollout=1)
+    assert iid.fingerprint_fields() == {"n_rollout": 6, "t_rollout": 2, "k_rollout": 1, "batch_size": 100,
+                                        "keep_grip": False}
+    assert cfg.fingerprint_fields()["noise"] == "ou"
+
+
 def test_rollout_hit_counts_a_target_seen_only_mid_rollout(o2d_system):
     # The target block hangs in the air far from the gripper: after one step it is still falling (the
     # start's abstract state), from the second step on it rests on the table. A target equal to the
@@ -277,6 +293,8 @@ def test_shortcut_env_keep_grip(o2d_system):
     kept.reset()
     kept.step(np.array([0.0, 0.0, 1.0]))
     assert o2d_system.get_state(kept.env)[0, GRIP_IDX] == 0.0
+    with pytest.raises(ValueError, match="'tool_plane' for obstacle2d; valid: joint"):
+        ShortcutEnv(o2d_system, frozenset(), start[None], [ROBOT], horizon=5, actions="tool_plane")
 
 
 # ---- the policy controller --------------------------------------------------------------------------------

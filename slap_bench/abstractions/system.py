@@ -53,6 +53,9 @@ class System(ABC):
     # Noisy abstractions (a perceiver whose atoms may be wrong at any step): planners then monitor the
     # abstract state at every step and replan from it (the paper's protocol for its noisy variants).
     replan_every_step: bool = False
+    # Parametrizations of shortcut-policy actions besides "joint" (the env's own box), each built by
+    # ``policy_actions`` (see ``slap_bench.shortcuts.mdp.shortcut_actions``).
+    policy_action_kinds: tuple[str, ...] = ()
 
     # ---- to implement per environment -------------------------------------------------------------
     @abstractmethod
@@ -110,6 +113,11 @@ class System(ABC):
     def atom_masks(self, state: ObjectCentricState) -> np.ndarray:
         """``(B, n_atoms)`` truth table of all ground atoms, as numpy."""
         return to_numpy(self.atom_table.evaluate(state))
+
+    def policy_actions(self, kind: str) -> Any:
+        """The shortcut-policy action map ``kind`` (one of ``policy_action_kinds``): an object with ``dim``,
+        ``reset(state)`` and ``__call__(state, normalized) -> env action``."""
+        raise ValueError(f"{self.name} has no shortcut action kind {kind!r}")
 
     def reset(self, env: SlapEnv, seed: int | Sequence[int]) -> None:
         """Reset ``env`` to the task(s) of ``seed`` and take the env's settle step if it needs one."""

@@ -27,7 +27,7 @@ from slap_bench.abstractions.system import System
 from slap_bench.io import CorruptFileError, atomic_save_npz, atomic_write_json, sha256_file
 from slap_bench.planning.graph import Edge, PlanningGraph
 from slap_bench.shortcuts.candidates import ShortcutCandidate
-from slap_bench.shortcuts.mdp import PolicyController
+from slap_bench.shortcuts.mdp import PolicyController, shortcut_actions
 from slap_bench.shortcuts.substitution import find_substitution
 from slap_bench.shortcuts.training import load_policy
 
@@ -124,6 +124,7 @@ class LearnedShortcut:
     policy_objects: list[Object]
     policy: Any
     eval_success: float
+    actions: str = "joint"  # its action map (see slap_bench.shortcuts.mdp.shortcut_actions)
 
     @property
     def add_effects(self) -> frozenset[GroundAtom]:
@@ -204,8 +205,10 @@ def load_library(
             continue
         objects = [Object(n, types[n]) for n in entry["policy_objects"]]
         obs_dim = sum(system.feature_dim(o.type) for o in objects)
+        actions = entry.get("actions", "joint")  # absent in libraries trained before action maps existed
+        act_dim = shortcut_actions(system, actions).dim
         try:
-            policy = load_policy(root / entry["policy"], obs_dim, system.action_space.shape[0], net_arch)
+            policy = load_policy(root / entry["policy"], obs_dim, act_dim, net_arch)
         except Exception as exc:
             raise CorruptFileError(f"cannot load checkpoint {root / entry['policy']}: {exc}") from None
         learned.append(
@@ -216,6 +219,7 @@ def load_library(
                 objects,
                 policy,
                 entry["eval_success"],
+                actions,
             )
         )
     return learned
@@ -267,7 +271,7 @@ def shortcut_provider(
                 def make(sc: LearnedShortcut = sc, objects: list[Object] = objects, label: str = label,
                          attempt: int = attempt) -> PolicyController:
                     return PolicyController(system, sc.policy, objects, label, keep_grip, grip_index, stochastic,
-                                            attempt, seed_from_state)
+                                            attempt, seed_from_state, sc.actions)
 
                 edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id,
                                   retry=attempt >= attempts, max_steps=max_steps))

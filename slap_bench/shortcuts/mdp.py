@@ -6,6 +6,10 @@ The observation is the projection of the state onto the robot and the shortcut's
 fixed order (see :meth:`System.policy_objects`). Actions are normalized to ``[-1, 1]^d`` and scaled to
 the env's own action box, so policies, skills and baselines share one action space. With
 ``keep_grip`` the gripper dimension is not learned: it repeats the start state's grip command.
+
+A system may offer other parametrizations of the policy's action (``System.policy_action_kinds``, e.g.
+the Panda tasks' ``tool_plane``: a horizontal tool displacement turned into the joint-delta action by an
+IK step, as the skills move). The env still receives actions of its one shared space.
 """
 
 from __future__ import annotations
@@ -29,6 +33,39 @@ def scale_action(system: System, normalized: np.ndarray) -> np.ndarray:
     return (space.low + (normalized + 1.0) * 0.5 * (space.high - space.low)).astype(np.float32)
 
 
+class JointActions:
+    """The default action map: the policy acts in the env's own action box, normalized to ``[-1, 1]^d``;
+    with ``keep_grip`` the gripper dimension ``grip_index`` repeats the grip command of the state
+    ``reset`` saw."""
+
+    def __init__(self, system: System, keep_grip: bool = False, grip_index: int = -1) -> None:
+        self.system = system
+        self.keep_grip = keep_grip
+        self.grip_index = grip_index
+        self.dim = system.action_space.shape[0]
+        self._grip = 0.0
+
+    def reset(self, state: ObjectCentricState) -> None:
+        self._grip = grip_command(self.system, state)
+
+    def __call__(self, state: ObjectCentricState, normalized: np.ndarray) -> np.ndarray:
+        action = scale_action(self.system, normalized)
+        if self.keep_grip:
+            action[self.grip_index] = self._grip
+        return action
+
+
+def shortcut_actions(system: System, kind: str = "joint", keep_grip: bool = False, grip_index: int = -1) -> Any:
+    """The map from a shortcut policy's normalized action to an env action: ``joint`` (:class:`JointActions`)
+    or one of the system's ``policy_action_kinds`` (which keep the grip by construction)."""
+    if kind == "joint":
+        return JointActions(system, keep_grip, grip_index)
+    if kind in system.policy_action_kinds:
+        return system.policy_actions(kind)
+    raise ValueError(f"unknown shortcut action kind {kind!r} for {system.name}; valid: "
+                     f"{', '.join(('joint', *system.policy_action_kinds))}")
+
+
 def observe(state: ObjectCentricState, objects: Sequence[Object]) -> np.ndarray:
     """Policy observation of env 0: the features of ``objects`` concatenated, float32 ``(obs_dim,)``."""
     return state.projection(objects)[0]
@@ -48,6 +85,7 @@ class ShortcutEnv(gym.Env):
         horizon: int,
         keep_grip: bool = False,
         grip_index: int = -1,
+        actions: str = "joint",
     ) -> None:
         if len(start_states) == 0:
             raise ValueError("a shortcut MDP needs at least one start state")
@@ -58,15 +96,13 @@ class ShortcutEnv(gym.Env):
         self.start_states = np.asarray(start_states, dtype=np.float64)
         self.policy_objects = list(policy_objects)
         self.horizon = horizon
-        self.keep_grip = keep_grip
-        self.grip_index = grip_index
+        self.actions = shortcut_actions(system, actions, keep_grip, grip_index)
         dim = sum(system.feature_dim(o.type) for o in self.policy_objects)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float32)
-        n_act = system.action_space.shape[0]
-        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.actions.dim,), dtype=np.float32)
         self._next_start = 0
         self._t = 0
-        self._grip = 0.0
+        self._state: ObjectCentricState | None = None
         self.env_steps = 0
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -75,18 +111,16 @@ class ShortcutEnv(gym.Env):
         self._next_start += 1
         self.system.set_state(self.env, start)
         self._t = 0
-        state = self.system.perceive(self.env)
-        self._grip = grip_command(self.system, state)
+        self._state = state = self.system.perceive(self.env)
+        self.actions.reset(state)
         return observe(state, self.policy_objects), {}
 
     def step(self, action: np.ndarray):
-        env_action = scale_action(self.system, action)
-        if self.keep_grip:
-            env_action[self.grip_index] = self._grip
-        self.env.step(env_action[None])
+        assert self._state is not None, "reset() first"
+        self.env.step(self.actions(self._state, action)[None])
         self._t += 1
         self.env_steps += 1
-        state = self.system.perceive(self.env)
+        self._state = state = self.system.perceive(self.env)
         reached = bool(np.array_equal(self.system.atom_masks(state)[0], self.target_mask))
         truncated = self._t >= self.horizon and not reached
         return observe(state, self.policy_objects), -1.0, reached, truncated, {"is_success": reached}
@@ -158,6 +192,7 @@ class PolicyController:
         stochastic: bool = True,
         attempt: int = 0,
         seed_from_state: bool = True,
+        actions: str = "joint",
     ) -> None:
         self.system = system
         self.attempt = attempt
@@ -165,21 +200,15 @@ class PolicyController:
         self.policy = policy
         self.objects = list(objects)
         self.label = label
-        self.keep_grip = keep_grip
-        self.grip_index = grip_index
+        self.actions = shortcut_actions(system, actions, keep_grip, grip_index)
         self.stochastic = stochastic
-        self._grip = 0.0
         self._rng: np.random.Generator | None = None
 
     def reset(self, state: ObjectCentricState) -> None:
-        self._grip = grip_command(self.system, state)
+        self.actions.reset(state)
         obs = observe(state, self.objects)
         key = state_seed(obs) if self.seed_from_state else state_seed(np.frombuffer(self.label.encode(), np.uint8))
         self._rng = np.random.default_rng([key, self.attempt]) if self.stochastic else None
 
     def act(self, state: ObjectCentricState) -> np.ndarray:
-        normalized = policy_action(self.policy, observe(state, self.objects), self._rng)
-        action = scale_action(self.system, normalized)
-        if self.keep_grip:
-            action[self.grip_index] = self._grip
-        return action
+        return self.actions(state, policy_action(self.policy, observe(state, self.objects), self._rng))

@@ -6,28 +6,53 @@ uniformly random actions; a candidate scores one hit per rollout whose abstract 
 target at some step (the rollout goes on after a hit, and stops when the env reports termination).
 Candidates with at least ``k_rollout`` hits survive. Rollouts run batched, ``batch_size`` envs at once,
 and the hit test is one tensor comparison per step against all the source's targets.
+
+The random actions are those a shortcut policy could take: with ``actions`` another of the system's
+action maps (``System.policy_action_kinds``, e.g. the Panda tasks' ``tool_plane``), uniform draws in that
+map's ``[-1, 1]^d`` go through it. ``noise="ou"`` replaces the i.i.d. draws by an Ornstein-Uhlenbeck
+process (``x <- 0.9 x + 0.45 N(0, 1)``, clipped to the box), which keeps moving one way for tens of steps.
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from slap_bench.abstractions.system import System
 from slap_bench.shortcuts.candidates import ShortcutCandidate
+from slap_bench.shortcuts.mdp import scale_action, shortcut_actions
+
+NOISE_KINDS = ("iid", "ou")
 
 
 @dataclass(frozen=True)
 class PruningConfig:
-    """``keep_grip``: random actions hold the start state's grip command, as the shortcut policies will."""
+    """``keep_grip``: random actions hold the start state's grip command, as the shortcut policies will.
+    ``actions``: the policies' action map (``joint`` or one of the system's ``policy_action_kinds``);
+    ``noise``: ``iid`` uniform draws (the paper's) or ``ou`` (see the module docstring)."""
 
     n_rollout: int
     t_rollout: int
     k_rollout: int
     batch_size: int = 100
     keep_grip: bool = False
+    actions: str = "joint"
+    noise: str = "iid"
+
+    def __post_init__(self) -> None:
+        if self.noise not in NOISE_KINDS:
+            raise ValueError(f"unknown pruning noise {self.noise!r}; valid: {', '.join(NOISE_KINDS)}")
+
+    def fingerprint_fields(self) -> dict[str, object]:
+        """The fields that shape the rollouts; ``actions`` and ``noise`` only when not the defaults, so
+        candidate data made before they existed still matches."""
+        fields = asdict(self)
+        for name, default in (("actions", "joint"), ("noise", "iid")):
+            if fields[name] == default:
+                del fields[name]
+        return fields
 
 
 def rollout_hits(
@@ -44,6 +69,8 @@ def rollout_hits(
     space = system.action_space
     low, high = space.low.astype(np.float64), space.high.astype(np.float64)
     table = system.atom_table
+    action_map = None if config.actions == "joint" else shortcut_actions(system, config.actions)
+    dim = low.shape[0] if action_map is None else action_map.dim
     hits: dict[str, int] = {c.id: 0 for c in candidates}
     env_steps = 0
     env = None
@@ -63,16 +90,29 @@ def rollout_hits(
                 env = system.make_env(len(idx))
                 system.reset(env, list(range(len(idx))))
             system.set_state(env, starts[idx])
-            grip = _grip_commands(system, system.perceive(env)) if config.keep_grip else None
+            state = system.perceive(env)
+            grip = _grip_commands(system, state) if config.keep_grip and action_map is None else None
+            if action_map is not None:
+                action_map.reset(state)
             hit = np.zeros((len(idx), len(group)), dtype=bool)
             alive = np.ones(len(idx), dtype=bool)
+            ou = np.zeros((len(idx), dim))
             for _ in range(config.t_rollout):
-                actions = rng.uniform(low, high, size=(len(idx), low.shape[0])).astype(np.float32)
+                if action_map is None and config.noise == "iid":  # the paper's draw, in the env's own box
+                    actions = rng.uniform(low, high, size=(len(idx), dim)).astype(np.float32)
+                else:
+                    if config.noise == "iid":
+                        normalized = rng.uniform(-1.0, 1.0, size=(len(idx), dim))
+                    else:
+                        ou = 0.9 * ou + 0.45 * rng.normal(size=ou.shape)
+                        normalized = np.clip(ou, -1.0, 1.0)
+                    actions = scale_action(system, normalized) if action_map is None else action_map(state, normalized)
                 if grip is not None:
                     actions[:, -1] = grip
                 _, _, terminated, _, _ = env.step(actions)
                 env_steps += int(alive.sum())
-                masks = system.atom_masks(system.perceive(env))  # (B, n_atoms)
+                state = system.perceive(env)
+                masks = system.atom_masks(state)  # (B, n_atoms)
                 match = (masks[:, None, :] == targets[None]).all(axis=2)  # (B, m)
                 hit |= match & alive[:, None]
                 alive &= ~np.asarray(terminated, dtype=bool)

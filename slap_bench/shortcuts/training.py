@@ -60,6 +60,7 @@ class TrainingJob:
     ppo: PPOConfig
     seed: int
     out_dir: str
+    actions: str = "joint"  # the policy's action map (slap_bench.shortcuts.mdp.shortcut_actions)
 
 
 @dataclass
@@ -111,7 +112,8 @@ def train_shortcut(job: TrainingJob) -> TrainingResult:
 
     def make_env() -> ShortcutEnv:
         return ShortcutEnv(
-            system, job.target, job.start_states, job.policy_objects, job.horizon, job.keep_grip, job.grip_index
+            system, job.target, job.start_states, job.policy_objects, job.horizon, job.keep_grip, job.grip_index,
+            job.actions,
         )
 
     envs = [make_env for _ in range(cfg.n_envs)]

@@ -37,6 +37,7 @@ class PandaTaskSystem(System):
     same unless a subclass adds system-only settings to them (the Drawer's noisy predicates)."""
 
     robot_type = "robot"
+    policy_action_kinds = ("tool_plane",)  # tasks/panda/tool_plane.py
     env_cls: type[PandaTaskEnv]
     features: dict[str, tuple[str, ...]]
     skills: dict[str, Callable[[], Skill]]
@@ -104,6 +105,13 @@ class PandaTaskSystem(System):
 
     def perceive(self, env: PandaTaskEnv) -> Any:
         return self.state_from_array(env.get_state_tensor())
+
+    def policy_actions(self, kind: str) -> Any:
+        if kind != "tool_plane":
+            return super().policy_actions(kind)
+        from slap_bench.tasks.panda.tool_plane import ToolPlaneActions
+
+        return ToolPlaneActions(self.robot_type)
 
     def skill(self, operator_name: str) -> Skill:
         try:
