@@ -26,11 +26,11 @@ actions:
 - ``iid``: a fresh uniform action every step (what pruning uses);
 - ``repeatK``: a uniform action held for K steps (temporally extended exploration);
 - ``ou``: an Ornstein-Uhlenbeck process (``x <- 0.9 x + 0.45 N(0, 1)``, clipped to the box);
-- ``planar_<kind>`` (``planar_iid``, ``planar_repeat50``, ...): the same processes in the horizontal plane
-  of the tool instead of joint space: a TCP displacement of at most ``PLANAR_STEP`` m per step in x and y,
-  the height and yaw of the start state held, turned into a joint-delta action of the shared box by the
-  skills' IK step (``ArmSkill._move``). This asks whether an end-effector action space for shortcut
-  policies would let random exploration find the sweep.
+- ``planar_<kind>`` (``planar_iid``, ``planar_repeat50``, ...): the same processes in ``[-1, 1]^2`` through
+  the Panda tasks' ``tool_plane`` action map (``slap_bench/tasks/panda/tool_plane.py``): a TCP displacement
+  of at most ``TOOL_PLANE_STEP`` m per step in x and y at the start state's height and yaw, turned into a
+  joint-delta action of the shared box by one IK step. This asks whether shortcut policies acting in
+  that map (``SlapConfig.shortcut_actions``) would let random exploration find the sweep.
 
 ``--train-toys N`` then trains SLAP's shortcut PPO (the Cleanup ``default`` preset's settings: 300-step
 episodes, 4 envs, rollout 300, batch 100, its step budget, give-up rule and evaluation) on the shortcut from
@@ -56,13 +56,11 @@ from slap_bench.harness.presets import PRESETS
 from slap_bench.harness.splits import get_split
 from slap_bench.planning.planner import option_controller_factory
 from slap_bench.planning.simulation import run_controller
-from slap_bench.shortcuts.mdp import grip_command
+from slap_bench.shortcuts.mdp import grip_command, shortcut_actions
 from slap_bench.shortcuts.training import TrainingJob, train_shortcut
-from slap_bench.tasks.cleanup_table.system import CleanupTableSystem, _CleanupScene
-from slap_bench.tasks.obstacle_tower.system import ArmSkill
+from slap_bench.tasks.cleanup_table.system import CleanupTableSystem
 
 NOISE_KINDS = ("iid", "repeat10", "repeat25", "ou", "planar_iid", "planar_ou")
-PLANAR_STEP = 0.02  # m per step and axis (half the skills' free-motion speed)
 
 
 def wiper_held_state(system: CleanupTableSystem, env: object, task_seed: int) -> tuple[np.ndarray, AbstractState]:
@@ -91,15 +89,6 @@ def random_action(kind: str, t: int, previous: np.ndarray, ou: np.ndarray, rng: 
     raise ValueError(f"unknown noise {kind!r}; valid: {', '.join(NOISE_KINDS)} (repeatK for any K)")
 
 
-def planar_action(state: object, unit_xy: np.ndarray, height: float, grip: float) -> np.ndarray:
-    """Joint-delta action moving the commanded TCP by ``unit_xy * PLANAR_STEP`` (unit_xy in [-1, 1]^2) at
-    ``height`` (world z), the tool yaw kept; the gripper command ``grip``."""
-    sc = _CleanupScene(state)  # type: ignore[arg-type]
-    ref = sc.ref[2]
-    goal = np.array([ref[0] + PLANAR_STEP * unit_xy[0], ref[1] + PLANAR_STEP * unit_xy[1], height])
-    return ArmSkill._move(sc, goal, None, grip)
-
-
 def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, kind: str, rollouts: int,
                    steps: int, seed: int, source: AbstractState) -> dict[str, object]:
     low, high = system.action_space.low, system.action_space.high
@@ -113,20 +102,21 @@ def probe_rollouts(system: CleanupTableSystem, env: object, start: np.ndarray, k
     mismatch: collections.Counter[str] = collections.Counter()  # one toy in the bin, yet not its exact target
     system.set_state(env, start[None])  # type: ignore[arg-type]
     grip = grip_command(system, system.perceive(env))  # type: ignore[arg-type]
-    height = float(_CleanupScene(system.perceive(env)).ref[2][2])  # type: ignore[arg-type]
-    planar = kind.startswith("planar_")
-    if planar:
-        low, high = -np.ones(2), np.ones(2)
+    planar = shortcut_actions(system, "tool_plane") if kind.startswith("planar_") else None
+    if planar is not None:
+        low, high = -np.ones(planar.dim), np.ones(planar.dim)
     rng = np.random.default_rng(seed)
     most: list[int] = []
     started = time.perf_counter()
     for _ in range(rollouts):
         system.set_state(env, start[None])  # type: ignore[arg-type]
+        if planar is not None:
+            planar.reset(system.perceive(env))  # type: ignore[arg-type]
         action, ou, best, hit, held = rng.uniform(low, high), np.zeros_like(low), 0, False, True
         for t in range(steps):
             action, ou = random_action(kind.removeprefix("planar_"), t, action, ou, rng, low, high)
-            if planar:
-                sent = planar_action(system.perceive(env), action, height, grip)  # type: ignore[arg-type]
+            if planar is not None:
+                sent = planar(system.perceive(env), action)  # type: ignore[arg-type]
             else:
                 sent = action.astype(np.float32)
                 sent[-1] = grip  # pruning's keep_grip: the wiper stays held
