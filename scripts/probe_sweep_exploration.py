@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import functools
 import json
 import tempfile
@@ -151,17 +152,19 @@ def sweep_target(system: CleanupTableSystem, source: AbstractState, n_toys: int,
 
 
 def probe_training(system: CleanupTableSystem, states: Sequence[np.ndarray], source: AbstractState,
-                   n_toys: int, seed: int, actions: str = "joint") -> dict[str, object]:
+                   n_toys: int, seed: int, actions: str = "joint", steps: int | None = None) -> dict[str, object]:
     slap = PRESETS["cleanup_table"]["default"].slap
+    ppo = slap.ppo if steps is None else dataclasses.replace(slap.ppo, total_timesteps=steps)
     target = sweep_target(system, source, n_toys)
     relevant = {a.objects[0] for a in target ^ source}
     with tempfile.TemporaryDirectory() as out:
         factory = functools.partial(CleanupTableSystem, **system.env_kwargs)
         job = TrainingJob(f"sweep{n_toys}", factory, target, np.stack(states),
                           system.policy_objects(relevant), slap.shortcut_horizon, slap.keep_grip,
-                          system.action_space.shape[0] - 1, True, slap.ppo, seed, out, actions)
+                          system.action_space.shape[0] - 1, True, ppo, seed, out, actions)
         result = train_shortcut(job)
-    return {"toys_in_target": n_toys, "actions": actions, "env_steps": result.env_steps, "stopped": result.stopped,
+    return {"toys_in_target": n_toys, "actions": actions, "budget": ppo.total_timesteps,
+            "env_steps": result.env_steps, "stopped": result.stopped,
             "train_success": result.train_success, "eval_success": result.eval_success,
             "wall_clock_s": round(result.wall_clock_s, 1)}
 
@@ -175,6 +178,7 @@ def main() -> None:
     parser.add_argument("--train-toys", type=int, default=0, help="also train PPO on the N-toy sweep (0: no)")
     parser.add_argument("--train-actions", default="joint", choices=("joint", *CleanupTableSystem.policy_action_kinds),
                         help="the trained policy's action map (tool_plane: the tool slides at its height)")
+    parser.add_argument("--train-steps", type=int, help="PPO env steps (default: the preset's per-shortcut budget)")
     parser.add_argument("--friction", type=float, help="the task's friction kwarg (default: the task's 0.9)")
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
@@ -198,7 +202,8 @@ def main() -> None:
     if args.train_toys:
         if any(s != sources[0] for s in sources):
             raise SystemExit("the probed tasks' wiper-held abstract states differ; train on one task at a time")
-        print(json.dumps(probe_training(system, states, sources[0], args.train_toys, 0, args.train_actions)), flush=True)
+        print(json.dumps(probe_training(system, states, sources[0], args.train_toys, 0, args.train_actions,
+                                        args.train_steps)), flush=True)
 
 
 if __name__ == "__main__":
