@@ -28,6 +28,7 @@ from slap_bench.shortcuts.library import (
     save_candidates,
     shortcut_provider,
 )
+from slap_bench.shortcuts.mdp import shortcut_actions
 from slap_bench.shortcuts.pruning import PruningConfig, parallel_rollout_hits, prune
 from slap_bench.shortcuts.training import PPOConfig, TrainingJob, TrainingResult, train_shortcut
 
@@ -128,6 +129,7 @@ def train(
 ) -> TrainReport:
     """Collect, prune and train (skipping whatever ``out_dir`` already holds)."""
     system = system_factory()
+    shortcut_actions(system, config.shortcut_actions)  # a bad kind fails here, not after collecting
     out_dir.mkdir(parents=True, exist_ok=True)
     fingerprint = config.data_fingerprint(train_seeds, seed)
     wall: dict[str, float] = {}

@@ -442,3 +442,15 @@ def test_gaussian_mean_std_matches_sb3_distribution_bit_for_bit() -> None:
         assert mean.dtype == np.float32 and mean.shape == (3,) and std.shape == (3,)
         assert np.array_equal(mean, dist.mean[0].numpy()) and np.array_equal(std, dist.stddev[0].numpy())
         assert not np.allclose(std, 1.0)  # the log-std was perturbed: a constant std would not test it
+
+
+def test_slap_train_rejects_an_unknown_action_kind_before_collecting(tmp_path):
+    from dataclasses import replace
+
+    from slap_bench.harness.presets import PRESETS
+    from slap_bench.slap import train
+
+    config = replace(PRESETS["obstacle2d"]["smoke"].slap, shortcut_actions="tool_plane")
+    with pytest.raises(ValueError, match="'tool_plane' for obstacle2d; valid: joint"):
+        train(Obstacle2DSystem, config, [0], tmp_path / "lib", seed=0)
+    assert not (tmp_path / "lib").exists()
