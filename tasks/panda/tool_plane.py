@@ -16,8 +16,8 @@ from slap_bench.abstractions.structs import ObjectCentricState
 from slap_bench.tasks.panda import ik
 from slap_bench.tasks.panda.env import MAX_JOINT_DELTA, ROBOT_BASE
 
-# m per step and axis at |action| = 1: what the probe's planar rollouts move (the skills' IK step with its
-# slowdown halves their 2 cm command), a quarter of the skills' free-motion speed
+# m per step and axis at |action| = 1: a quarter of the skills' free-motion speed (4 cm), slow enough that a
+# pushed toy stays ahead of the blade
 TOOL_PLANE_STEP = 0.01
 
 
