@@ -175,8 +175,8 @@ def sac_model(vec: Any, cfg: SB3SACConfig, seed: int, replay_buffer_class: Any =
         learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau, gamma=cfg.gamma,
         train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps, ent_coef=cfg.ent_coef,
         replay_buffer_class=replay_buffer_class or HerReplayBuffer, replay_buffer_kwargs=kwargs,
-        # fused Adam: one gradient step per env step makes the optimizer SAC's largest CPU cost (measured: ~1.7x
-        # the env steps/s of torch's default per-parameter loop on a 256-256 net, batch 16); same update rule
+        # fused Adam: one gradient step per env step makes the optimizer a large share of SAC's CPU cost; same
+        # update rule, 1.1-1.7x the env steps/s of torch's default (scripts/bench_sac_optimizer.py, shared CPU)
         policy_kwargs=dict(net_arch=list(cfg.net_arch), optimizer_kwargs={"fused": True}), seed=seed, device="cpu",
         verbose=0,
     )
