@@ -11,8 +11,9 @@ Solves each task with the preset's planner (SLAP with the library's shortcuts, o
 ``--library``) and prints one JSON line per task: plan length, success, planning env steps and time, the
 graph's size, and the edge simulations split by kind (``option`` / ``shortcut``) and outcome (``ok``: the
 target was reached; ``fail``: it was not within the edge's full step limit; ``*_bounded``: the search gave
-the simulation fewer steps, because only a shorter edge could still beat the best plan found). Simulation
-counts and their env steps are reported for each. ``--shortcut-max-steps``, ``--shortcut-attempts`` and
+the simulation fewer steps, because only a shorter edge could still beat the best plan found;
+``shortcut_shared``: one run that decides the samples of a shortcut towards all of its target nodes at once,
+see ``Edge.rollout_key``). Simulation counts and their env steps are reported for each. ``--shortcut-max-steps``, ``--shortcut-attempts`` and
 ``--shortcut-retries`` override the preset's values of the same ``SlapConfig`` fields, to measure their
 trade-off between planning work and plan length. ``--progress-every N`` prints a running count to stderr
 every N simulations (for long searches).
@@ -129,7 +130,16 @@ def main(argv: list[str] | None = None) -> None:
                   f"{time.perf_counter() - started:.0f} s", file=sys.stderr, flush=True)
         return rollout
 
+    run_to_targets = planner.simulator.run_to_targets
+
+    def counted_run_to_targets(controller, start, targets, max_steps):  # type: ignore[no-untyped-def]
+        arrivals = run_to_targets(controller, start, targets, max_steps)
+        sims["shortcut_shared"] += 1
+        steps["shortcut_shared"] += arrivals.steps
+        return arrivals
+
     planner.simulator.run = counted_run  # type: ignore[method-assign]
+    planner.simulator.run_to_targets = counted_run_to_targets  # type: ignore[method-assign]
     for seed in args.task_seeds or split.task_seeds:
         sims.clear()
         steps.clear()

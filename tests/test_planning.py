@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import numpy as np
 import pytest
 
 from slap_bench.abstractions.operators import PlanningDomain
@@ -536,3 +537,49 @@ def test_the_seed0_obstacle2d_library_replans_the_leaderboard_episodes() -> None
         actions = np.asarray(episode.actions, dtype=np.float32)
         expected = np.asarray(decode_actions(recorded["actions_b64"], actions.shape[1]))
         np.testing.assert_allclose(actions, expected, rtol=0, atol=0.02, err_msg=str(recorded["task_seed"]))
+
+
+def test_arrivals_decide_a_single_target_run_by_its_prefix():
+    from slap_bench.planning.simulation import Arrivals
+
+    a, b, c = frozenset({"a"}), frozenset({"b"}), frozenset({"c"})
+    end = np.zeros(1)
+    run = Arrivals(limit=50, steps=50, first={a: (12, end)}, complete=False)
+    assert run.decides(a, 5) and run.outcome(a, 5) is None  # first reached after 12 steps: a 5-step run fails
+    assert run.outcome(a, 12) == (12, end)
+    assert run.decides(b, 50) and run.outcome(b, 50) is None  # never reached within the run's 50 steps
+    assert not run.decides(b, 80)  # a longer run might still get there
+    done = Arrivals(limit=50, steps=20, first={a: (12, end), b: (20, end)}, complete=True)
+    assert done.decides(c, 80) and done.outcome(c, 80) is None  # stopped early: c is not one of its targets
+
+
+def test_shared_shortcut_rollouts_give_the_same_episode_with_fewer_simulated_steps() -> None:
+    """Samples of one shortcut under one substitution out of one node differ only in their target node, so
+    the planner runs each once towards all its targets (Edge.rollout_key). The episode (plan, steps and
+    actions) must be the one that simulating every edge on its own gives, at a fraction of the steps."""
+    import dataclasses
+    from pathlib import Path
+
+    from slap_bench import slap
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.harness.presets import PRESETS
+    from slap_bench.harness.splits import get_split
+
+    root = Path(__file__).resolve().parents[1]
+    split = get_split("obstacle2d", "test_two_obstacles")
+    system = ENVS["obstacle2d"].system_factory(**dict(split.env_kwargs))()
+    episodes = []
+    for share in (True, False):
+        planner = slap.make_planner(system, PRESETS["obstacle2d"]["default"].slap,
+                                    root / "tests" / "data" / "obstacle2d_default_seed0_library")
+        if not share:
+            provide = planner.shortcuts
+            planner.shortcuts = lambda g, p=provide: [dataclasses.replace(e, rollout_key=None) for e in p(g)]
+        env = system.make_env(1)
+        episodes.append(planner.solve(env, 30008))
+        env.close()
+    shared, alone = episodes
+    assert shared.success and shared.shortcuts_used
+    assert [(s.label, s.steps) for s in shared.segments] == [(s.label, s.steps) for s in alone.segments]
+    np.testing.assert_array_equal(np.asarray(shared.actions), np.asarray(alone.actions))
+    assert shared.planning_env_steps < alone.planning_env_steps / 4  # measured: 2,162 against 17,679

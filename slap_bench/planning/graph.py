@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
 
 from slap_bench.abstractions.operators import GroundOperator
@@ -30,6 +30,10 @@ class Edge:
     # earlier sample of that shortcut from that path failed (sampling until success, see shortest_plan).
     retry: bool = False
     max_steps: int | None = None  # steps before the edge counts as failed (None: the planner's t_eval)
+    # Edges out of one node with equal keys run controllers that act alike whatever their target (one
+    # shortcut sample under one substitution): from one start state they follow one trajectory, so the
+    # planner decides all of them with a single simulation (None: simulated on its own).
+    rollout_key: Hashable | None = None
 
 
 @dataclass

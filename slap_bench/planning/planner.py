@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -13,7 +13,7 @@ from slap_bench.abstractions.skills import Controller, SkillController
 from slap_bench.abstractions.system import SlapEnv, System
 from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
 from slap_bench.planning.search import EdgeOutcome, Plan, cost_to_go, shortest_plan_or_options
-from slap_bench.planning.simulation import EdgeSimulator, run_controller
+from slap_bench.planning.simulation import Arrivals, EdgeSimulator, run_controller
 
 ShortcutProvider = Callable[[PlanningGraph], list[Edge]]
 StepHook = Callable[[SlapEnv, str], None]
@@ -106,12 +106,31 @@ class AbstractPlanner:
 
     def plan(self, state: np.ndarray, atoms: frozenset) -> tuple[PlanningGraph, Plan | None]:
         graph = self.graph(atoms)
+        simulator = self.simulator
+        # Edges that share a rollout (Edge.rollout_key) are decided by one run towards all their targets.
+        # A stochastic simulator draws its noise in call order, so there every edge keeps its own run.
+        shared: dict[tuple[int, Hashable], list[frozenset]] = {}
+        if not getattr(simulator.env, "stochastic", False):
+            for edge in graph.edges:
+                if edge.rollout_key is not None:
+                    shared.setdefault((edge.source, edge.rollout_key), []).append(graph.nodes[edge.target])
+        runs: dict[tuple[bytes, Hashable], Arrivals] = {}  # (start state, rollout key) -> its shared run
 
         def simulate(edge: Edge, start: np.ndarray, path: tuple[int, ...], budget: int | None) -> EdgeOutcome | None:
-            limits = [n for n in (edge.max_steps, budget) if n is not None]
-            rollout = self.simulator.run(edge.make_controller(), start, graph.nodes[edge.target],
-                                         min(limits) if limits else None)
-            return EdgeOutcome(rollout.steps, rollout.end_state) if rollout.reached else None
+            limit = min(n for n in (self.config.t_eval, edge.max_steps, budget) if n is not None)
+            target = graph.nodes[edge.target]
+            group = shared.get((edge.source, edge.rollout_key))
+            if group is None or len(group) == 1:
+                rollout = simulator.run(edge.make_controller(), start, target, limit)
+                return EdgeOutcome(rollout.steps, rollout.end_state) if rollout.reached else None
+            key = (start.tobytes(), edge.rollout_key)
+            run = runs.get(key)
+            if run is None or not run.decides(target, limit):
+                run = simulator.run_to_targets(edge.make_controller(), start, group,
+                                               limit if run is None else max(limit, run.limit))
+                runs[key] = run
+            hit = run.outcome(target, limit)
+            return None if hit is None else EdgeOutcome(*hit)
 
         # the per-step replanner looks up ways on in the simulated edge costs: keep that table complete
         plan = shortest_plan_or_options(graph, 0, state, simulate, self.config.max_expansions_per_node,

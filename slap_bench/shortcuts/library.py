@@ -17,6 +17,7 @@ import json
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -126,11 +127,11 @@ class LearnedShortcut:
     eval_success: float
     actions: str = "joint"  # its action map (see slap_bench.shortcuts.mdp.shortcut_actions)
 
-    @property
+    @cached_property  # read for every node pair that the planner matches against this shortcut
     def add_effects(self) -> frozenset[GroundAtom]:
         return self.target - self.source
 
-    @property
+    @cached_property
     def delete_effects(self) -> frozenset[GroundAtom]:
         return self.source - self.target
 
@@ -273,8 +274,11 @@ def shortcut_provider(
                     return PolicyController(system, sc.policy, objects, label, keep_grip, grip_index, stochastic,
                                             attempt, seed_from_state, sc.actions)
 
+                # the controller sees only its objects and seeds from its start state (or its label) and
+                # attempt, never from the target: the samples of one substitution share their rollouts
                 edges.append(Edge(s, t, label, make, is_shortcut=True, shortcut_id=sc.id,
-                                  retry=attempt >= attempts, max_steps=max_steps))
+                                  retry=attempt >= attempts, max_steps=max_steps,
+                                  rollout_key=(sc.id, tuple(objects), attempt)))
         return edges
 
     return provide

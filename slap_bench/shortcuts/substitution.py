@@ -30,26 +30,27 @@ def find_substitution(
     train_objects = sorted({o for a in t_add | t_del for o in a.objects}, key=lambda o: (o.type, o.name))
     eval_objects = sorted({o for a in e_add | e_del for o in a.objects}, key=lambda o: (o.type, o.name))
     # Same-typed candidates, the object itself first, so the identity map is preferred when it works.
-    candidates = {o: sorted((c for c in eval_objects if c.type == o.type), key=lambda c: c != o) for o in train_objects}
-    if any(not c for c in candidates.values()):
+    candidates = [sorted((c for c in eval_objects if c.type == o.type), key=lambda c: c != o) for o in train_objects]
+    if any(not c for c in candidates):
         return None
-    tagged = [(a, e_add) for a in t_add] + [(a, e_del) for a in t_del]
-
-    def consistent(mapping: dict[Object, Object]) -> bool:
-        for atom, target in tagged:
-            if all(o in mapping for o in atom.objects) and atom.substitute(mapping) not in target:
-                return False
-        return True
+    # Each atom is checked once, when the last of its objects (in search order) is assigned: from then on
+    # its image is fixed. Zero-arity atoms are checked with the first object.
+    order = {o: i for i, o in enumerate(train_objects)}
+    checks: list[list[tuple[GroundAtom, frozenset[GroundAtom]]]] = [[] for _ in train_objects]
+    for atoms, target in ((t_add, e_add), (t_del, e_del)):
+        for atom in atoms:
+            if checks:
+                checks[max((order[o] for o in atom.objects), default=0)].append((atom, target))
 
     def search(i: int, mapping: dict[Object, Object], used: set[Object]) -> dict[Object, Object] | None:
         if i == len(train_objects):
             return dict(mapping)
         obj = train_objects[i]
-        for cand in candidates[obj]:
+        for cand in candidates[i]:
             if cand in used:
                 continue
             mapping[obj] = cand
-            if consistent(mapping):
+            if all(atom.substitute(mapping) in target for atom, target in checks[i]):
                 used.add(cand)
                 found = search(i + 1, mapping, used)
                 if found is not None:
