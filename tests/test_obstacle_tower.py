@@ -404,3 +404,62 @@ def test_direct_cpu_state_read_equals_maniskills(env_name: str) -> None:
         env.step(rng.uniform(-1, 1, (1, 8)).astype(np.float32))
         expected = common.flatten_state_dict(env.unwrapped.scene.get_sim_state(), use_torch=True)
         assert torch.equal(sim_state_tensor(env.unwrapped), expected)
+
+
+TOWER_LIBRARY = Path(__file__).parent / "data" / "tower_default_seed0_library"
+
+
+def test_the_committed_library_is_the_four_obstacle_entrys() -> None:
+    """tests/data holds the shortcut library behind the four-obstacle SLAP entry (its policies and manifest;
+    data.json keeps only the object types): its manifest hashes to the entry's checkpoint and it loads."""
+    import hashlib
+    import json
+
+    from slap_bench.harness.presets import PRESETS
+    from slap_bench.shortcuts.library import load_library
+
+    entry = json.loads((Path(__file__).parents[1] / "leaderboards" / "obstacle_tower"
+                        / "slap-default-test_four_obstacles.json").read_text())
+    manifest = (TOWER_LIBRARY / "manifest.json").read_bytes()
+    assert hashlib.sha256(manifest).hexdigest() == entry["runs"][0]["checkpoint_sha256"]
+    learned = load_library(TOWER_LIBRARY, ObstacleTowerSystem(), PRESETS["obstacle_tower"]["default"].slap.ppo.net_arch)
+    used = {sid for e in entry["runs"][0]["episodes"] for sid in e["shortcuts_used"]}
+    assert len(learned) == 4 and used <= {sc.id for sc in learned}
+
+
+def test_a_shared_shortcut_run_decides_each_edge_as_its_own_run_would(tower: ObstacleTowerSystem) -> None:
+    """On PhysX too, one run of a shortcut sample towards all of its targets (Edge.rollout_key) gives every
+    edge the outcome of simulating it alone: reached or not, the same steps and the same end state, bit for
+    bit. Four samples of the largest group out of the start node of test task 10000 (11 targets each;
+    measured: 2 of the 44 edges reached their targets)."""
+    from collections import defaultdict
+
+    from slap_bench import slap
+    from slap_bench.harness.presets import PRESETS
+
+    planner = slap.make_planner(tower, PRESETS["obstacle_tower"]["default"].slap, TOWER_LIBRARY)
+    env = tower.make_env(1)
+    tower.reset(env, 10_000)
+    state, atoms = tower.get_state(env)[0], tower.abstract_state(env)
+    env.close()
+    graph = planner.graph(atoms)
+    groups = defaultdict(list)
+    for edge in graph.edges:
+        if edge.rollout_key is not None and edge.source == 0:
+            groups[edge.rollout_key].append(edge)
+    largest = max(len(g) for g in groups.values())
+    chosen = sorted((k for k, g in groups.items() if len(g) == largest), key=lambda k: (k[0], k[2]))[:4]
+    assert largest > 1 and len(chosen) == 4
+    reached = 0
+    for key in chosen:
+        edges = groups[key]
+        run = planner.simulator.run_to_targets(edges[0].make_controller(), state, [graph.nodes[e.target] for e in edges],
+                                               100)
+        for edge in edges:
+            alone = planner.simulator.run(edge.make_controller(), state, graph.nodes[edge.target], 100)
+            shared = run.outcome(graph.nodes[edge.target], 100)
+            assert alone.reached == (shared is not None), (key, edge.target)
+            if shared is not None:
+                assert alone.steps == shared[0] and np.array_equal(alone.end_state, shared[1])
+                reached += 1
+    assert reached > 0
