@@ -66,14 +66,17 @@ class EdgeSimulator:
         if getattr(self.env, "stochastic", False):
             self._needs_reset = True
 
-    def run(
-        self, controller: Controller, start_state: np.ndarray, target: AbstractState, max_steps: int | None = None
-    ) -> Rollout:
-        """Run ``controller`` from ``start_state`` for at most ``min(t_eval, max_steps)`` steps."""
+    def _restore(self, start_state: np.ndarray) -> None:
         if self._needs_reset:
             self.system.reset(self.env, 0)
             self._needs_reset = False
         self.system.set_state(self.env, start_state)
+
+    def run(
+        self, controller: Controller, start_state: np.ndarray, target: AbstractState, max_steps: int | None = None
+    ) -> Rollout:
+        """Run ``controller`` from ``start_state`` for at most ``min(t_eval, max_steps)`` steps."""
+        self._restore(start_state)
         limit = self.t_eval if max_steps is None else min(self.t_eval, max_steps)
         return run_controller(self.system, self.env, controller, target, limit, counter=self)
 
@@ -83,10 +86,7 @@ class EdgeSimulator:
         """Run ``controller`` once from ``start_state`` and record its first arrival at each of ``targets``
         (at most ``min(t_eval, max_steps)`` steps, fewer once all are reached). It decides, in one run, every
         edge whose controller behaves the same whatever its target (``Edge.rollout_key``)."""
-        if self._needs_reset:
-            self.system.reset(self.env, 0)
-            self._needs_reset = False
-        self.system.set_state(self.env, start_state)
+        self._restore(start_state)
         limit = min(self.t_eval, max_steps)
         return run_to_targets(self.system, self.env, controller, targets, limit, counter=self)
 

@@ -33,14 +33,15 @@ def find_substitution(
     candidates = [sorted((c for c in eval_objects if c.type == o.type), key=lambda c: c != o) for o in train_objects]
     if any(not c for c in candidates):
         return None
+    if not train_objects:
+        return {}
     # Each atom is checked once, when the last of its objects (in search order) is assigned: from then on
     # its image is fixed. Zero-arity atoms are checked with the first object.
     order = {o: i for i, o in enumerate(train_objects)}
     checks: list[list[tuple[GroundAtom, frozenset[GroundAtom]]]] = [[] for _ in train_objects]
     for atoms, target in ((t_add, e_add), (t_del, e_del)):
         for atom in atoms:
-            if checks:
-                checks[max((order[o] for o in atom.objects), default=0)].append((atom, target))
+            checks[max((order[o] for o in atom.objects), default=0)].append((atom, target))
 
     def search(i: int, mapping: dict[Object, Object], used: set[Object]) -> dict[Object, Object] | None:
         if i == len(train_objects):
