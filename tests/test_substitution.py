@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import random
+
 from slap_bench.abstractions.structs import GroundAtom, Object
-from slap_bench.shortcuts.substitution import find_substitution
+from slap_bench.shortcuts.substitution import find_substitution, match_node_pairs
 
 ROBOT = Object("robot", "robot")
 B1, B2, B3 = Object("block1", "block"), Object("block2", "block"), Object("block3", "block")
@@ -159,3 +161,34 @@ def test_result_is_always_valid_on_a_small_exhaustive_family():
                     assert sigma[c] == B3 and sigma[b] == B2 and sigma[REGION] == REGION
                     found += 1
     assert found == 6
+
+
+def test_indexed_matching_equals_matching_every_pair():
+    """match_node_pairs gives each allowed pair the first shortcut that fits and find_substitution's map."""
+    rng = random.Random(0)
+    blocks = [B1, B2, B3, Object("block4", "block")]
+    universe = [EMPTY, GroundAtom("Done", ()), *(holding(b) for b in blocks), *(clear(s) for s in (TABLE, REGION)),
+                *(on(b, s) for b in blocks for s in (TABLE, REGION))]
+    checked = matched = 0
+    for _ in range(30):
+        nodes = [frozenset(rng.sample(universe, rng.randint(2, 7))) for _ in range(12)]
+        effects = []
+        for _ in range(rng.randint(1, 4)):
+            src, tgt = (frozenset(rng.sample(universe, rng.randint(1, 4))) for _ in range(2))
+            effects.append((tgt - src, src - tgt))
+        allowed = [sum(1 << t for t in range(s + 1, len(nodes)) if rng.random() < 0.8) for s in range(len(nodes))]
+        found = match_node_pairs(effects, nodes, allowed)
+        expected = {}
+        for s in range(len(nodes)):
+            for t in range(s + 1, len(nodes)):
+                if not allowed[s] >> t & 1:
+                    continue
+                for k, (add, delete) in enumerate(effects):
+                    sigma = find_substitution(add, delete, nodes[t] - nodes[s], nodes[s] - nodes[t])
+                    if sigma is not None:
+                        expected[(s, t)] = (k, sigma)
+                        break
+                checked += 1
+        assert found == expected
+        matched += len(expected)
+    assert checked > 1000 and 100 < matched < checked  # both outcomes occur often

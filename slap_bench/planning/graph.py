@@ -73,6 +73,16 @@ class PlanningGraph:
     def has_option_edge(self, source: int, target: int) -> bool:
         return any(e.target == target and not e.is_shortcut for e in self.out_edges[source])
 
+    def shortcut_targets(self) -> list[int]:
+        """Per node ``s``, a bitset (bit ``t``) of the nodes ``t > s`` that no given option out of ``s``
+        reaches directly: the shortcut pairs out of ``s``, as ``shortcut_pairs`` lists them."""
+        everything = (1 << len(self.nodes)) - 1
+        targets = []
+        for s in range(len(self.nodes)):
+            reached = sum({1 << e.target for e in self.out_edges[s] if not e.is_shortcut})
+            targets.append(everything & ~((1 << (s + 1)) - 1) & ~reached)
+        return targets
+
     def shortcut_pairs(self) -> list[tuple[int, int]]:
         """Forward node pairs that no given option connects directly (candidate shortcuts)."""
         return [

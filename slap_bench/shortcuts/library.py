@@ -29,7 +29,7 @@ from slap_bench.io import CorruptFileError, atomic_save_npz, atomic_write_json, 
 from slap_bench.planning.graph import Edge, PlanningGraph
 from slap_bench.shortcuts.candidates import ShortcutCandidate
 from slap_bench.shortcuts.mdp import PolicyController, shortcut_actions
-from slap_bench.shortcuts.substitution import find_substitution
+from slap_bench.shortcuts.substitution import match_node_pairs
 from slap_bench.shortcuts.training import load_policy
 
 FORMAT_VERSION = 1
@@ -246,25 +246,21 @@ def shortcut_provider(
     the steps of a shortcut edge (None: the planner's ``t_eval``)."""
 
     def provide(graph: PlanningGraph) -> list[Edge]:
+        allowed = graph.shortcut_targets()
+        chosen: dict[tuple[int, int], tuple[LearnedShortcut, dict[Object, Object]]] = {}
+        for sc in learned:
+            s, t = graph.node_ids.get(sc.source), graph.node_ids.get(sc.target)
+            if s is not None and t is not None and allowed[s] >> t & 1:
+                chosen[(s, t)] = (sc, {})
+                allowed[s] &= ~(1 << t)
+        if substitution:  # then the shortcut with most effects, the first of them on a tie
+            by_score = sorted(learned, key=lambda sc: -(len(sc.add_effects) + len(sc.delete_effects)))
+            effects = [(sc.add_effects, sc.delete_effects) for sc in by_score]
+            for pair, (k, sigma) in match_node_pairs(effects, graph.nodes, allowed).items():
+                chosen[pair] = (by_score[k], sigma)
         edges = []
-        for s, t in graph.shortcut_pairs():
-            add, delete = graph.nodes[t] - graph.nodes[s], graph.nodes[s] - graph.nodes[t]
-            best: tuple[int, LearnedShortcut, dict[Object, Object]] | None = None
-            for sc in learned:
-                if sc.source == graph.nodes[s] and sc.target == graph.nodes[t]:
-                    best = (1 << 30, sc, {})
-                    break
-                if not substitution:
-                    continue
-                sigma = find_substitution(sc.add_effects, sc.delete_effects, add, delete)
-                if sigma is None:
-                    continue
-                score = len(sc.add_effects) + len(sc.delete_effects)
-                if best is None or score > best[0]:
-                    best = (score, sc, sigma)
-            if best is None:
-                continue
-            _, sc, sigma = best
+        for s, t in sorted(chosen):
+            sc, sigma = chosen[(s, t)]
             objects = [sigma.get(o, o) for o in sc.policy_objects]
             for attempt in range(attempts + retries if stochastic else 1):
                 label = f"shortcut[{sc.id}]" + (f"#{attempt}" if attempt else "")

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
 
-from slap_bench.abstractions.structs import GroundAtom, Object
+from slap_bench.abstractions.structs import AbstractState, GroundAtom, Object
 
 
 def find_substitution(
@@ -61,3 +62,114 @@ def find_substitution(
         return None
 
     return search(0, {}, set())
+
+
+def match_node_pairs(
+    effects: Sequence[tuple[frozenset[GroundAtom], frozenset[GroundAtom]]],
+    nodes: Sequence[AbstractState],
+    allowed: Sequence[int],
+) -> dict[tuple[int, int], tuple[int, dict[Object, Object]]]:
+    """For every node pair ``(s, t)`` with bit ``t`` set in ``allowed[s]``: the first shortcut ``k`` of
+    ``effects`` (its training add and delete effects) that fits the pair under a substitution, with the
+    substitution ``find_substitution(*effects[k], nodes[t] - nodes[s], nodes[s] - nodes[t])`` returns.
+
+    The same results as calling ``find_substitution`` on every pair and shortcut, without scanning the
+    pairs: per source node it enumerates the substitutions whose delete effects the source holds, in the
+    order ``find_substitution`` tries them, and narrows a bitset of target nodes (those holding each
+    substituted add effect, and none of the substituted delete effects) as objects are assigned. A
+    subtree stops as soon as no target it could still give is unclaimed. A valid map can only send a
+    training object to an object of an evaluation atom, so trying the candidates over every object of the
+    graph in ``find_substitution``'s order (the object itself first, then by type and name) finds its map.
+    """
+    universe = sorted({o for atoms in nodes for a in atoms for o in a.objects}, key=lambda o: (o.type, o.name))
+    holders: dict[GroundAtom, int] = {}  # atom -> bitset of the nodes that hold it
+    for i, atoms in enumerate(nodes):
+        for atom in atoms:
+            holders[atom] = holders.get(atom, 0) | (1 << i)
+    plans = [_search_plan(add, delete, universe) for add, delete in effects]
+    found: dict[tuple[int, int], tuple[int, dict[Object, Object]]] = {}
+    for s, source in enumerate(nodes):
+        open_targets = allowed[s]
+        for k, plan in enumerate(plans):
+            if not open_targets:
+                break
+            for sigma, targets in _fits_from(plan, source, holders, open_targets):
+                open_targets &= ~targets
+                while targets:
+                    low = targets & -targets
+                    found[(s, low.bit_length() - 1)] = (k, sigma)
+                    targets ^= low
+    return found
+
+
+_Check = tuple[GroundAtom, bool]  # (training atom, is an add effect)
+
+
+@dataclass(frozen=True)
+class _SearchPlan:
+    objects: list[Object]  # training objects in search order
+    candidates: list[list[Object]]  # per training object, the same-typed objects in the order tried
+    checks: list[list[_Check]]  # per position, the atoms whose last object is assigned there
+    ground: list[_Check]  # atoms without objects
+
+
+def _search_plan(add: frozenset[GroundAtom], delete: frozenset[GroundAtom], universe: list[Object]) -> _SearchPlan:
+    objects = sorted({o for a in add | delete for o in a.objects}, key=lambda o: (o.type, o.name))
+    candidates = [sorted((c for c in universe if c.type == o.type), key=lambda c: c != o) for o in objects]
+    order = {o: i for i, o in enumerate(objects)}
+    checks: list[list[_Check]] = [[] for _ in objects]
+    ground: list[_Check] = []
+    for atoms, is_add in ((add, True), (delete, False)):
+        for atom in atoms:
+            if atom.objects:
+                checks[max(order[o] for o in atom.objects)].append((atom, is_add))
+            else:
+                ground.append((atom, is_add))
+    return _SearchPlan(objects, candidates, checks, ground)
+
+
+def _narrow(targets: int, atom: GroundAtom, is_add: bool, source: AbstractState, holders: dict[GroundAtom, int]) -> int:
+    """The targets left once ``atom`` must be an add effect (held by the target, not by the source) or a
+    delete effect (held by the source, not by the target) of the pair."""
+    if (atom in source) == is_add:
+        return 0
+    held = holders.get(atom, 0)
+    return targets & held if is_add else targets & ~held
+
+
+def _fits_from(
+    plan: _SearchPlan, source: AbstractState, holders: dict[GroundAtom, int], open_targets: int
+) -> Iterator[tuple[dict[Object, Object], int]]:
+    """Substitutions in search order, each with the still open targets it is the first to fit."""
+    targets = open_targets
+    for atom, is_add in plan.ground:
+        targets = _narrow(targets, atom, is_add, source, holders)
+    if not targets:
+        return
+    mapping: dict[Object, Object] = {}
+    used: set[Object] = set()
+    remaining = [open_targets]  # open targets not yet given to an earlier substitution
+
+    def search(i: int, targets: int) -> Iterator[tuple[dict[Object, Object], int]]:
+        if i == len(plan.objects):
+            new = targets & remaining[0]
+            remaining[0] &= ~new
+            yield dict(mapping), new
+            return
+        obj = plan.objects[i]
+        for cand in plan.candidates[i]:
+            if cand in used:
+                continue
+            mapping[obj] = cand
+            narrowed = targets
+            for atom, is_add in plan.checks[i]:
+                narrowed = _narrow(narrowed, atom.substitute(mapping), is_add, source, holders)
+                if not narrowed:
+                    break
+            if narrowed & remaining[0]:
+                used.add(cand)
+                yield from search(i + 1, narrowed)
+                used.discard(cand)
+            del mapping[obj]
+
+    yield from search(0, targets)
