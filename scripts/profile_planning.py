@@ -21,8 +21,7 @@ every N simulations (for long searches).
 ``--graph-only`` simulates nothing: per task it builds the planning graph with the library's shortcut edges
 and prints its size (nodes, option edges, shortcut node pairs and edges, source nodes with shortcuts) and
 ``shortcut_step_limit_total``, the steps that simulating every shortcut edge once to its limit would take,
-the planner's worst case per expansion of every source. It sizes a search before running it (on a large
-graph it still takes a while: substitution matching is pure Python).
+the planner's worst case per expansion of every source. It sizes a search before running it.
 """
 
 from __future__ import annotations
