@@ -77,7 +77,9 @@ def match_node_pairs(
     pairs: per source node it enumerates the substitutions whose delete effects the source holds, in the
     order ``find_substitution`` tries them, and narrows a bitset of target nodes (those holding each
     substituted add effect, and none of the substituted delete effects) as objects are assigned. A
-    subtree stops as soon as no target it could still give is unclaimed. A valid map can only send a
+    subtree stops as soon as no target it could still give is unclaimed, and a candidate object is never
+    tried where no atom of the source (for a delete effect) or of an open target (for an add effect) has
+    it in that argument slot. A valid map can only send a
     training object to an object of an evaluation atom, so trying the candidates over every object of the
     graph in ``find_substitution``'s order (the object itself first, then by type and name) finds its map.
     """
@@ -87,13 +89,26 @@ def match_node_pairs(
         for atom in atoms:
             holders[atom] = holders.get(atom, 0) | (1 << i)
     plans = [_search_plan(add, delete, universe) for add, delete in effects]
+    add_predicates = {a.predicate for add, _ in effects for a in add}
+    add_images = [(atom, held) for atom, held in holders.items() if atom.predicate in add_predicates]
     found: dict[tuple[int, int], tuple[int, dict[Object, Object]]] = {}
     for s, source in enumerate(nodes):
         open_targets = allowed[s]
+        if not open_targets:
+            continue
+        # Which objects each argument slot can take: in the source's atoms (for delete effects) and in the
+        # atoms that some open target holds and the source does not (for add effects).
+        slots: dict[tuple[str, int, bool], set[Object]] = {}
+        for atoms, is_add in ((source, False), ((a for a, held in add_images if held & open_targets), True)):
+            for atom in atoms:
+                if is_add and atom in source:
+                    continue
+                for position, obj in enumerate(atom.objects):
+                    slots.setdefault((atom.predicate, position, is_add), set()).add(obj)
         for k, plan in enumerate(plans):
             if not open_targets:
                 break
-            for sigma, targets in _fits_from(plan, source, holders, open_targets):
+            for sigma, targets in _fits_from(plan, source, holders, open_targets, slots):
                 open_targets &= ~targets
                 while targets:
                     low = targets & -targets
@@ -111,6 +126,7 @@ class _SearchPlan:
     candidates: list[list[Object]]  # per training object, the same-typed objects in the order tried
     checks: list[list[_Check]]  # per position, the atoms whose last object is assigned there
     ground: list[_Check]  # atoms without objects
+    roles: list[list[tuple[str, int, bool]]]  # per training object, its argument slots (predicate, position, add)
 
 
 def _search_plan(add: frozenset[GroundAtom], delete: frozenset[GroundAtom], universe: list[Object]) -> _SearchPlan:
@@ -119,13 +135,16 @@ def _search_plan(add: frozenset[GroundAtom], delete: frozenset[GroundAtom], univ
     order = {o: i for i, o in enumerate(objects)}
     checks: list[list[_Check]] = [[] for _ in objects]
     ground: list[_Check] = []
+    roles: list[list[tuple[str, int, bool]]] = [[] for _ in objects]
     for atoms, is_add in ((add, True), (delete, False)):
         for atom in atoms:
             if atom.objects:
                 checks[max(order[o] for o in atom.objects)].append((atom, is_add))
             else:
                 ground.append((atom, is_add))
-    return _SearchPlan(objects, candidates, checks, ground)
+            for position, obj in enumerate(atom.objects):
+                roles[order[obj]].append((atom.predicate, position, is_add))
+    return _SearchPlan(objects, candidates, checks, ground, roles)
 
 
 def _narrow(targets: int, atom: GroundAtom, is_add: bool, source: AbstractState, holders: dict[GroundAtom, int]) -> int:
@@ -138,13 +157,23 @@ def _narrow(targets: int, atom: GroundAtom, is_add: bool, source: AbstractState,
 
 
 def _fits_from(
-    plan: _SearchPlan, source: AbstractState, holders: dict[GroundAtom, int], open_targets: int
+    plan: _SearchPlan,
+    source: AbstractState,
+    holders: dict[GroundAtom, int],
+    open_targets: int,
+    slots: dict[tuple[str, int, bool], set[Object]],
 ) -> Iterator[tuple[dict[Object, Object], int]]:
-    """Substitutions in search order, each with the still open targets it is the first to fit."""
+    """Substitutions in search order, each with the still open targets it is the first to fit. A candidate
+    that no slot of its training object admits is never tried (that leaves the order of the rest)."""
     targets = open_targets
     for atom, is_add in plan.ground:
         targets = _narrow(targets, atom, is_add, source, holders)
     if not targets:
+        return
+    empty: set[Object] = set()
+    candidates = [[c for c in cands if all(c in slots.get(role, empty) for role in roles)]
+                  for cands, roles in zip(plan.candidates, plan.roles, strict=True)]
+    if not all(candidates):
         return
     mapping: dict[Object, Object] = {}
     used: set[Object] = set()
@@ -157,7 +186,7 @@ def _fits_from(
             yield dict(mapping), new
             return
         obj = plan.objects[i]
-        for cand in plan.candidates[i]:
+        for cand in candidates[i]:
             if cand in used:
                 continue
             mapping[obj] = cand
