@@ -79,9 +79,9 @@ def match_node_pairs(
     substituted add effect, and none of the substituted delete effects) as objects are assigned. A
     subtree stops as soon as no target it could still give is unclaimed, and a candidate object is never
     tried where no atom of the source (for a delete effect) or of an open target (for an add effect) has
-    it in that argument slot. A valid map can only send a
-    training object to an object of an evaluation atom, so trying the candidates over every object of the
-    graph in ``find_substitution``'s order (the object itself first, then by type and name) finds its map.
+    it in that argument slot. A valid map can only send a training object to an object of an evaluation
+    atom, so trying the candidates over every object of the graph in ``find_substitution``'s order (the
+    object itself first, then by type and name) finds its map.
     """
     universe = sorted({o for atoms in nodes for a in atoms for o in a.objects}, key=lambda o: (o.type, o.name))
     holders: dict[GroundAtom, int] = {}  # atom -> bitset of the nodes that hold it
@@ -177,12 +177,13 @@ def _fits_from(
         return
     mapping: dict[Object, Object] = {}
     used: set[Object] = set()
-    remaining = [open_targets]  # open targets not yet given to an earlier substitution
+    remaining = open_targets  # open targets not yet given to an earlier substitution
 
     def search(i: int, targets: int) -> Iterator[tuple[dict[Object, Object], int]]:
+        nonlocal remaining
         if i == len(plan.objects):
-            new = targets & remaining[0]
-            remaining[0] &= ~new
+            new = targets & remaining
+            remaining &= ~new
             yield dict(mapping), new
             return
         obj = plan.objects[i]
@@ -195,7 +196,7 @@ def _fits_from(
                 narrowed = _narrow(narrowed, atom.substitute(mapping), is_add, source, holders)
                 if not narrowed:
                     break
-            if narrowed & remaining[0]:
+            if narrowed & remaining:
                 used.add(cand)
                 yield from search(i + 1, narrowed)
                 used.discard(cand)
