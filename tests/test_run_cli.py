@@ -320,3 +320,20 @@ def test_planning_profile_matches_the_harness_and_applies_overrides(smoke_run: P
     assert bad.returncode == 2 and "--shortcut-max-steps must be at least 1, got 0" in bad.stderr
     bad = subprocess.run([*base, "--split", "nope"], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "'nope'" in bad.stderr and "test_two_obstacles" in bad.stderr
+
+
+def test_throughput_times_edges_and_writes_them_once(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from slap_bench.harness.throughput import main as throughput
+
+    out = tmp_path / "throughput.json"
+    args = ["--env", "obstacle2d", "--num-envs", "1", "--steps", "100", "--edges", "--repeats", "2", "--out", str(out)]
+    assert throughput(args) == 0
+    data = json.loads(out.read_text())
+    assert [r["predicates"] for r in data["throughput"]] == [False, True]
+    assert data["edges"] and all(e["seconds"] > 0 and e["steps"] > 0 for e in data["edges"])
+    assert any(e["reached"] for e in data["edges"])
+    assert data["provenance"]["command"].endswith(f"--out {out}")
+    before = out.read_bytes()
+    capsys.readouterr()
+    assert throughput(args) == 2  # never overwrites
+    assert out.read_bytes() == before and str(out) in capsys.readouterr().err
