@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import datetime as dt
 import json
 import sys
 import time
@@ -39,7 +40,9 @@ from slap_bench.abstractions.skills import SkillController
 from slap_bench.abstractions.system import System
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.presets import PRESETS
+from slap_bench.harness.results import provenance
 from slap_bench.harness.splits import get_split
+from slap_bench.io import atomic_write_json, sha256_file
 from slap_bench.planning.planner import AbstractPlanner
 
 
@@ -55,6 +58,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--shortcut-retries", type=int)
     p.add_argument("--progress-every", type=int, default=0)
     p.add_argument("--graph-only", action="store_true", help="count the graph's edges, simulate nothing")
+    p.add_argument("--out", type=Path, help="also write the rows, with provenance, to this JSON file (never overwritten)")
     args = p.parse_args(argv)
     if args.env not in ENVS:
         p.error(f"unknown env {args.env!r}; valid: {', '.join(sorted(ENVS))}")
@@ -71,6 +75,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     if args.shortcut_retries is not None and args.shortcut_retries < 0:
         p.error(f"--shortcut-retries must be at least 0, got {args.shortcut_retries}")
+    if args.out is not None and args.out.exists():
+        p.error(f"--out {args.out} exists; pass another path")
     return args
 
 
@@ -97,6 +103,18 @@ def graph_size(planner: AbstractPlanner, system: System, task_seed: int) -> dict
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
+    started_utc, clock = dt.datetime.now(dt.timezone.utc), time.perf_counter()
+    rows: list[dict] = []
+
+    def emit(row: dict) -> None:
+        print(json.dumps(row), flush=True)
+        rows.append(row)
+        if args.out is not None:  # rewritten after every task, so a long run keeps what it measured
+            command = ["python", "scripts/profile_planning.py", *(argv if argv is not None else sys.argv[1:])]
+            library = None if args.library is None else sha256_file(args.library / "manifest.json")
+            atomic_write_json(args.out, {"rows": rows, "library_manifest_sha256": library,
+                                         "provenance": provenance(command, started_utc, time.perf_counter() - clock)})
+
     split = get_split(args.env, args.split)
     config = PRESETS[args.env][args.preset].slap
     overrides = {name: getattr(args, name) for name in ("shortcut_max_steps", "shortcut_attempts", "shortcut_retries")
@@ -106,7 +124,7 @@ def main(argv: list[str] | None = None) -> None:
     planner = slap.make_planner(system, config, args.library)
     if args.graph_only:
         for seed in args.task_seeds or split.task_seeds:
-            print(json.dumps({"task_seed": seed, **graph_size(planner, system, seed)}), flush=True)
+            emit({"task_seed": seed, **graph_size(planner, system, seed)})
         return
 
     sims: collections.Counter[str] = collections.Counter()
@@ -145,14 +163,15 @@ def main(argv: list[str] | None = None) -> None:
         env = system.make_env(1)
         started = time.perf_counter()
         episode = planner.solve(env, seed)
-        print(json.dumps({
+        emit({
             "task_seed": seed, "success": episode.success, "plan_length": episode.plan_length,
-            "planning_env_steps": episode.planning_env_steps, "wall_clock_s": round(time.perf_counter() - started, 1),
+            "planning_env_steps": episode.planning_env_steps, "planning_time_s": round(episode.planning_time_s, 1),
+            "wall_clock_s": round(time.perf_counter() - started, 1),
             "graph": {"nodes": episode.graph_nodes, "edges": episode.graph_edges, "shortcut_edges": episode.shortcut_edges},
             "overrides": overrides, "simulations": dict(sims), "simulated_steps": dict(steps),
             "plan": [s.label for s in episode.segments],
             "shortcut_steps": [s.steps for s in episode.segments if s.is_shortcut],
-        }), flush=True)
+        })
         env.close()
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from slap_bench.harness.results import decode_actions
+from slap_bench.io import sha256_file
 from slap_bench.run import main
 
 SMOKE = ["--env", "obstacle2d", "--preset", "smoke", "--no-progress", "--workers", "1"]
@@ -287,10 +288,15 @@ def test_planning_profile_matches_the_harness_and_applies_overrides(smoke_run: P
         return [json.loads(line) for line in out.stdout.splitlines()]
 
     recorded = {e["task_seed"]: e for e in _results(smoke_run, "slap")["runs"][0]["episodes"]}
-    for row in profile(library):
+    saved = tmp_path / "profile.json"
+    rows = profile(library, "--out", str(saved))
+    for row in rows:
         episode = recorded[row["task_seed"]]
         assert (row["plan_length"], row["planning_env_steps"]) == (episode["plan_length"], episode["planning_env_steps"])
         assert sum(row["simulated_steps"].values()) == row["planning_env_steps"]
+    written = json.loads(saved.read_text())  # --out: the same rows, with provenance and the library's hash
+    assert written["rows"] == rows and written["provenance"]["command"].endswith(f"--out {saved}")
+    assert written["library_manifest_sha256"] == sha256_file(library / "manifest.json")
     # The smoke policies never reach their targets, so the planner skips them; marked usable in a copy, they
     # give shortcut edges whose (failing) simulations the step limit must cut.
     usable = tmp_path / "shortcuts"
@@ -320,6 +326,8 @@ def test_planning_profile_matches_the_harness_and_applies_overrides(smoke_run: P
     assert bad.returncode == 2 and "--shortcut-max-steps must be at least 1, got 0" in bad.stderr
     bad = subprocess.run([*base, "--split", "nope"], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "'nope'" in bad.stderr and "test_two_obstacles" in bad.stderr
+    bad = subprocess.run([*base, "--out", str(saved)], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and f"--out {saved} exists" in bad.stderr
 
 
 def test_throughput_times_edges_and_writes_them_once(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
