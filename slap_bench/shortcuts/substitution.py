@@ -28,31 +28,21 @@ def find_substitution(
         need, have = Counter(a.predicate for a in train), Counter(a.predicate for a in ev)
         if any(have[p] < n for p, n in need.items()):
             return None
-    train_objects = sorted({o for a in t_add | t_del for o in a.objects}, key=lambda o: (o.type, o.name))
     eval_objects = sorted({o for a in e_add | e_del for o in a.objects}, key=lambda o: (o.type, o.name))
-    # Same-typed candidates, the object itself first, so the identity map is preferred when it works.
-    candidates = [sorted((c for c in eval_objects if c.type == o.type), key=lambda c: c != o) for o in train_objects]
-    if any(not c for c in candidates):
+    plan = _search_plan(t_add, t_del, eval_objects)
+    images = {True: e_add, False: e_del}
+    if not all(plan.candidates) or not all(atom in images[is_add] for atom, is_add in plan.ground):
         return None
-    if not train_objects:
-        return {}
-    # Each atom is checked once, when the last of its objects (in search order) is assigned: from then on
-    # its image is fixed. Zero-arity atoms are checked with the first object.
-    order = {o: i for i, o in enumerate(train_objects)}
-    checks: list[list[tuple[GroundAtom, frozenset[GroundAtom]]]] = [[] for _ in train_objects]
-    for atoms, target in ((t_add, e_add), (t_del, e_del)):
-        for atom in atoms:
-            checks[max((order[o] for o in atom.objects), default=0)].append((atom, target))
 
     def search(i: int, mapping: dict[Object, Object], used: set[Object]) -> dict[Object, Object] | None:
-        if i == len(train_objects):
+        if i == len(plan.objects):
             return dict(mapping)
-        obj = train_objects[i]
-        for cand in candidates[i]:
+        obj = plan.objects[i]
+        for cand in plan.candidates[i]:
             if cand in used:
                 continue
             mapping[obj] = cand
-            if all(atom.substitute(mapping) in target for atom, target in checks[i]):
+            if all(atom.substitute(mapping) in images[is_add] for atom, is_add in plan.checks[i]):
                 used.add(cand)
                 found = search(i + 1, mapping, used)
                 if found is not None:
@@ -130,6 +120,9 @@ class _SearchPlan:
 
 
 def _search_plan(add: frozenset[GroundAtom], delete: frozenset[GroundAtom], universe: list[Object]) -> _SearchPlan:
+    """The search order both matchers share: training objects by type, then name; for each, the same-typed
+    objects of ``universe``, itself first (the identity map is preferred when it works); each atom checked
+    once, when the last of its objects is assigned (from then on its image is fixed)."""
     objects = sorted({o for a in add | delete for o in a.objects}, key=lambda o: (o.type, o.name))
     candidates = [sorted((c for c in universe if c.type == o.type), key=lambda c: c != o) for o in objects]
     order = {o: i for i, o in enumerate(objects)}
