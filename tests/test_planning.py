@@ -72,6 +72,7 @@ def test_build_graph_bfs_ids_edges_and_goal():
     assert g.out_edges[1] == [g.edges[2], g.edges[3]]
     assert g.has_option_edge(0, 1) and g.has_option_edge(1, 0) and not g.has_option_edge(0, 3)
     assert g.shortcut_pairs() == [(0, 3), (1, 2)]
+    assert g.shortcut_targets() == [1 << 3, 1 << 2, 0, 0]
 
 
 def test_build_graph_stops_at_first_goal_node_popped():
@@ -93,8 +94,6 @@ def test_build_graph_full_space_and_max_nodes():
     assert len(full.nodes) == 8 and full.goal_nodes == set()
     assert len(full.edges) == 8 * 3  # every state has one applicable flip per object
     assert len(full.shortcut_pairs()) == 8 * 7 // 2 - 12  # 12 undirected option pairs in a 3-cube
-    bits = full.shortcut_targets()
-    assert [(s, t) for s in range(8) for t in range(8) if bits[s] >> t & 1] == full.shortcut_pairs()
     limited = build_graph(init, unreachable, ops, factory_recording([]), max_nodes=2)
     assert len(limited.nodes) == 1 + 3 + 2  # node 0 and node 1 expanded, node 1 adds two new states
     assert {e.source for e in limited.edges} == {0, 1}

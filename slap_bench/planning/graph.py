@@ -75,7 +75,7 @@ class PlanningGraph:
 
     def shortcut_targets(self) -> list[int]:
         """Per node ``s``, a bitset (bit ``t``) of the nodes ``t > s`` that no given option out of ``s``
-        reaches directly: the shortcut pairs out of ``s``, as ``shortcut_pairs`` lists them."""
+        reaches directly: the shortcut pairs out of ``s``."""
         everything = (1 << len(self.nodes)) - 1
         targets = []
         for s in range(len(self.nodes)):
@@ -85,12 +85,8 @@ class PlanningGraph:
 
     def shortcut_pairs(self) -> list[tuple[int, int]]:
         """Forward node pairs that no given option connects directly (candidate shortcuts)."""
-        return [
-            (s, t)
-            for s in range(len(self.nodes))
-            for t in range(s + 1, len(self.nodes))
-            if not self.has_option_edge(s, t)
-        ]
+        return [(s, t) for s, targets in enumerate(self.shortcut_targets())
+                for t in range(s + 1, len(self.nodes)) if targets >> t & 1]
 
 
 def build_graph(
