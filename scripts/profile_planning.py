@@ -40,7 +40,7 @@ from slap_bench.abstractions.skills import SkillController
 from slap_bench.abstractions.system import System
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.presets import PRESETS
-from slap_bench.harness.results import provenance
+from slap_bench.harness.results import code_state, provenance
 from slap_bench.harness.splits import get_split
 from slap_bench.io import atomic_write_json, sha256_file
 from slap_bench.planning.planner import AbstractPlanner
@@ -103,7 +103,7 @@ def graph_size(planner: AbstractPlanner, system: System, task_seed: int) -> dict
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
-    started_utc, clock = dt.datetime.now(dt.timezone.utc), time.perf_counter()
+    started_utc, clock, code = dt.datetime.now(dt.timezone.utc), time.perf_counter(), code_state()
     rows: list[dict] = []
 
     def emit(row: dict) -> None:
@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> None:
             command = ["python", "scripts/profile_planning.py", *(argv if argv is not None else sys.argv[1:])]
             library = None if args.library is None else sha256_file(args.library / "manifest.json")
             atomic_write_json(args.out, {"rows": rows, "library_manifest_sha256": library,
-                                         "provenance": provenance(command, started_utc, time.perf_counter() - clock)})
+                                         "provenance": provenance(command, started_utc, time.perf_counter() - clock, code)})
 
     split = get_split(args.env, args.split)
     config = PRESETS[args.env][args.preset].slap

@@ -22,7 +22,7 @@ import numpy as np
 
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.presets import PRESETS
-from slap_bench.harness.results import provenance
+from slap_bench.harness.results import code_state, provenance
 from slap_bench.io import atomic_write_json
 from slap_bench.planning.planner import AbstractPlanner
 
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="simulations per edge; the fastest is reported")
     parser.add_argument("--out", type=Path, help="write every figure with provenance to this JSON file")
     args = parser.parse_args(argv)
-    started, clock = dt.datetime.now(dt.timezone.utc), time.perf_counter()
+    started, clock, code = dt.datetime.now(dt.timezone.utc), time.perf_counter(), code_state()
     most = ENVS[args.env].system_factory()().max_batch_envs
     sizes = args.num_envs if args.num_envs is not None else [n for n in (1, 16) if n <= most]
     bad = [n for n in sizes if not 1 <= n <= most]
@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.out is not None:
         command = ["python", "-m", "slap_bench.harness.throughput", *(argv if argv is not None else sys.argv[1:])]
         atomic_write_json(args.out, {"throughput": rates, "edges": edges,
-                                     "provenance": provenance(command, started, time.perf_counter() - clock)})
+                                     "provenance": provenance(command, started, time.perf_counter() - clock, code)})
     return 0
 
 
