@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Reproduces the committed Cleanup Table leaderboard entries: SLAP (one training seed, default preset: 46 min
-# of training on 2 CPU cores) and Pure Planning on the test split and with fewer toys, Pure Planning alone with
-# all five toys (SLAP's planning there would take hours per task on this CPU), and a video of the SLAP episode
-# on test task 10003 whose last shortcut sweeps the remaining toys into the bin with the held wiper.
-# About 3 h on 2 CPU cores. Usage: bash scripts/benchmark_cleanup_table.sh [OUT]
+# of training on 2 CPU cores) and Pure Planning on the test split, with fewer toys and with all five toys (SLAP's
+# planning took 15-27 min per five-toy task on this CPU), and a video of the SLAP episode on test task 10003
+# whose last shortcut sweeps the remaining toys into the bin with the held wiper.
+# About 5 h on 2 CPU cores. Usage: bash scripts/benchmark_cleanup_table.sh [OUT]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
 env=cleanup_table
@@ -11,7 +11,8 @@ $py -m slap_bench.run --method slap pure_planning --env $env --preset default --
 # Two toys instead of three (duck and dinosaur), the trained library reused without retraining.
 $py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 \
   --split test_fewer_toys --out "$out"
-$py -m slap_bench.run --method pure_planning --env $env --preset default --seed 0 --workers 2 \
+# Five toys instead of three (two spare meshes added), again without retraining.
+$py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 \
   --split test_more_toys --out "$out"
 library="$out/$env/slap/default/seed0/shortcuts"
 mkdir -p "$out/video/$env/slap/default/seed0" && cp -r "$library" "$out/video/$env/slap/default/seed0/"
