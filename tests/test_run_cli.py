@@ -343,5 +343,7 @@ def test_throughput_times_edges_and_writes_them_once(tmp_path: Path, capsys: pyt
     assert data["provenance"]["command"].endswith(f"--out {out}")
     before = out.read_bytes()
     capsys.readouterr()
-    assert throughput(args) == 2  # never overwrites
-    assert out.read_bytes() == before and str(out) in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # never overwrites
+        throughput(args)
+    assert exc.value.code == 2
+    assert out.read_bytes() == before and f"--out {out} exists" in capsys.readouterr().err

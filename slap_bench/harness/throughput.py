@@ -80,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="simulations per edge; the fastest is reported")
     parser.add_argument("--out", type=Path, help="write every figure with provenance to this JSON file")
     args = parser.parse_args(argv)
+    if args.out is not None and args.out.exists():
+        parser.error(f"--out {args.out} exists; pass another path")
     started, clock, code = dt.datetime.now(dt.timezone.utc), time.perf_counter(), code_state()
     most = ENVS[args.env].system_factory()().max_batch_envs
     sizes = args.num_envs if args.num_envs is not None else [n for n in (1, 16) if n <= most]
@@ -91,9 +93,6 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--steps must be >= 1, got {args.steps}")
     if args.repeats < 1:
         parser.error(f"--repeats must be >= 1, got {args.repeats}")
-    if args.out is not None and args.out.exists():
-        print(f"error: {args.out} exists; pass another --out", file=sys.stderr)
-        return 2
     rates = []
     for n in sizes:
         for predicates in (False, True):
