@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Reproduces the committed Cleanup Table leaderboard entries: SLAP (one training seed, default preset: 46 min
+# Reproduces the committed Cleanup Table leaderboard entries: SLAP (one training seed, default preset: 50 min
 # of training on 2 CPU cores) and Pure Planning on the test split, with fewer toys and with all five toys (SLAP's
 # planning took 15-27 min per five-toy task on this CPU), and a video of the SLAP episode on test task 10003
-# whose last shortcut sweeps the remaining toys into the bin with the held wiper.
+# where the learned fast drop, carrying the wiper, sweeps two toys into the bin on the way.
 # About 5 h on 2 CPU cores. Usage: bash scripts/benchmark_cleanup_table.sh [OUT]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
