@@ -242,6 +242,31 @@ def test_hrl_exploration_probe_counts_every_decision() -> None:
     assert bad.returncode != 0 and "valid presets" in bad.stderr
 
 
+def test_obstacle2d_success_probe_tells_pushes_from_grasps() -> None:
+    """``scripts/probe_obstacle2d_successes.py`` (docs/baselines.md's evidence that SAC+HER's successes are
+    pushes): every Pure Planning episode grasps, no SAC+HER success does, and a submission for another env
+    is refused with its env named."""
+    root = Path(__file__).resolve().parents[1]
+    script, boards = root / "scripts" / "probe_obstacle2d_successes.py", root / "leaderboards"
+
+    def probe(submission: Path) -> list[dict]:
+        out = subprocess.run([sys.executable, str(script), str(submission)], capture_output=True, text=True,
+                             timeout=300)
+        assert out.returncode == 0, out.stderr
+        return [json.loads(line) for line in out.stdout.splitlines()]
+
+    planned = [r for r in probe(boards / "obstacle2d" / "pure_planning-default-test.json") if "ever_holding" in r]
+    assert len(planned) == 10 and all(r["ever_holding"] for r in planned)
+    rows = probe(boards / "obstacle2d" / "sac_her-default-test.json")
+    pushes = [r for r in rows if "ever_holding" in r]
+    assert len(pushes) == 10 and not any(r["ever_holding"] for r in pushes)
+    assert {r["task_seed"] for r in pushes} == {10002, 10003, 10006}
+    assert len([r for r in rows if "target_distance_to_region" in r]) == 10
+    bad = subprocess.run([sys.executable, str(script), str(boards / "obstacle_tower" / "ppo-default-test.json")],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "'obstacle_tower'" in bad.stderr
+
+
 def test_sac_her_model_state_round_trips(tmp_path: Path) -> None:
     """A SAC+HER checkpoint restores the networks, optimizers, entropy coefficient and the HER replay
     buffer into a fresh model, which then trains on (the unfinished episode is closed for HER)."""
