@@ -244,8 +244,8 @@ def test_hrl_exploration_probe_counts_every_decision() -> None:
 
 def test_obstacle2d_success_probe_tells_pushes_from_grasps() -> None:
     """``scripts/probe_obstacle2d_successes.py`` (docs/baselines.md's evidence that SAC+HER's successes are
-    pushes): every Pure Planning episode grasps, no SAC+HER success does, and a submission for another env
-    is refused with its env named."""
+    pushes): every replay ends in success, every Pure Planning episode grasps, no SAC+HER success does, and
+    a submission for another env or a file that is no submission is refused with the reason named."""
     root = Path(__file__).resolve().parents[1]
     script, boards = root / "scripts" / "probe_obstacle2d_successes.py", root / "leaderboards"
 
@@ -260,11 +260,14 @@ def test_obstacle2d_success_probe_tells_pushes_from_grasps() -> None:
     rows = probe(boards / "obstacle2d" / "sac_her-default-test.json")
     pushes = [r for r in rows if "ever_holding" in r]
     assert len(pushes) == 10 and not any(r["ever_holding"] for r in pushes)
+    assert all(r["replayed_success"] for r in planned + pushes)
     assert {r["task_seed"] for r in pushes} == {10002, 10003, 10006}
     assert len([r for r in rows if "target_distance_to_region" in r]) == 10
     bad = subprocess.run([sys.executable, str(script), str(boards / "obstacle_tower" / "ppo-default-test.json")],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "'obstacle_tower'" in bad.stderr
+    not_json = subprocess.run([sys.executable, str(script), str(script)], capture_output=True, text=True, timeout=300)
+    assert not_json.returncode == 2 and "file-type" in not_json.stderr
 
 
 def test_sac_her_model_state_round_trips(tmp_path: Path) -> None:
