@@ -45,11 +45,11 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"{args.submission} is a submission for env {env_name!r}; this probe reads 'obstacle2d' ones")
     system = ENVS[env_name].system_factory(**sub["benchmark"].get("env_kwargs", {}))()
     action_dim = system.action_space.shape[0]
+    env = system.make_env(1)  # one env, reset to each task
     for run in sub["runs"]:
         for ep in run["episodes"]:
             if not ep["success"]:
                 continue
-            env = system.make_env(1)
             system.reset(env, ep["task_seed"])
             start, held = block_xs(system, env), False
             for action in decode_actions(ep["actions_b64"], action_dim):
@@ -60,7 +60,6 @@ def main(argv: list[str] | None = None) -> None:
                               "ever_holding": held,
                               "block_x_start": start, "block_x_end": block_xs(system, env)}))
     for seed in sub["protocol"]["task_seeds"]:
-        env = system.make_env(1)
         system.reset(env, seed)
         target = system.block_names[0]
         print(json.dumps({"task_seed": seed, "target_distance_to_region": round(
