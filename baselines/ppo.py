@@ -35,6 +35,7 @@ from slap_bench.baselines.sb3_utils import (
     train,
     train_summary,
 )
+from slap_bench.baselines.vec_env import BatchedTaskVecEnv, batched_system
 from slap_bench.harness.method import RunContext
 from slap_bench.planning.planner import Episode
 from slap_bench.shortcuts.mdp import scale_action
@@ -72,7 +73,11 @@ class PPOBaseline(BaselineMethod):
         seed_everything(ctx.seed)
         system = ctx.system_factory()
         make = functools.partial(TaskEnv, ctx.system_factory, list(ctx.train_seeds), cfg.train_episode_steps)
-        vec = make_vec_env([make] * cfg.ppo.n_envs)
+        if cfg.ppo.vec_env == "batched":
+            vec = BatchedTaskVecEnv(batched_system(ctx.system_factory, cfg.ppo.n_envs, cfg.ppo.sim_backend),
+                                    list(ctx.train_seeds), cfg.ppo.n_envs, cfg.train_episode_steps)
+        else:
+            vec = make_vec_env([make] * cfg.ppo.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.ppo.log_every, system.max_episode_steps, f"{self.name} ({ctx.env_name})")
         model, monitor = train(vec, lambda v: ppo_model(v, cfg.ppo, ctx.seed), cfg.ppo.total_env_steps, curves,
                                self.checkpoint(ctx))

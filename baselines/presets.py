@@ -22,6 +22,13 @@ class BaselinePreset(Preset):
     config: Any = None
     uses_shortcut_data: bool = False
 
+    def unavailable(self) -> str | None:
+        """Why this preset cannot run on this machine (a GPU preset without a GPU), or None."""
+        from slap_bench.baselines.vec_env import backend_unavailable
+
+        algorithm = getattr(self.config, "ppo", None) or getattr(self.config, "sac", None)
+        return backend_unavailable(getattr(algorithm, "sim_backend", None))
+
     def record(self) -> dict[str, Any]:
         """What the results file records as the method's config (verbatim)."""
         out: dict[str, Any] = {"num_train_tasks": self.num_train_tasks, "method": self.method,
@@ -45,7 +52,8 @@ def _obstacle2d() -> dict[str, dict[str, BaselinePreset]]:
 
     def preset(method: str, name: str, description: str, config: Any, num_train_tasks: int,
                shortcut_data: bool = False) -> BaselinePreset:
-        return BaselinePreset(name, description, slap[name].slap, num_train_tasks, method, config, shortcut_data)
+        return BaselinePreset(name, description, slap[name if name in slap else "paper"].slap, num_train_tasks,
+                              method, config, shortcut_data)
 
     out: dict[str, dict[str, BaselinePreset]] = {}
     out["ppo"] = {
@@ -57,6 +65,10 @@ def _obstacle2d() -> dict[str, dict[str, BaselinePreset]]:
         "paper": preset("ppo", "paper", "Paper values: 1e6 env steps, batch 16, lr 3e-4, 10 epochs, gamma 0.99, entropy 0.05, "
                         "64-64 tanh, rollout = episode length (100) x 4 envs (SubprocVecEnv), trained on the 100 train-split "
                         "tasks. Measured ~280 env steps/s (1 env, loaded 2-core CPU): 1e6 fits here (~1 h)", PPOBaselineConfig(SB3PPOConfig(1_000_000, n_envs=4)), 100),
+        "paper_batched": preset("ppo", "paper_batched", "The paper preset with its 4 envs in one batched simulator "
+                                "(vec_env 'batched', one process) instead of 4 processes: the same transitions and "
+                                "updates (tests/test_vec_env.py), 1.3x the env steps/s here",
+                                PPOBaselineConfig(SB3PPOConfig(1_000_000, n_envs=4, vec_env="batched")), 100),
     }
     out["sac_her"] = {
         "smoke": preset("sac_her", "smoke", "CI-sized: 1k env steps, 200 random steps first, buffer 10k, batch 32",
@@ -206,7 +218,8 @@ def _from_slap_presets(env: str) -> dict[str, dict[str, BaselinePreset]]:
 
     def preset(method: str, name: str, description: str, config: Any, num_train_tasks: int,
                shortcut_data: bool = False) -> BaselinePreset:
-        return BaselinePreset(name, description, slap[name].slap, num_train_tasks, method, config, shortcut_data)
+        return BaselinePreset(name, description, slap[name if name in slap else "paper"].slap, num_train_tasks,
+                              method, config, shortcut_data)
 
     def tasks(name: str) -> int:
         return slap[name].num_train_tasks
@@ -245,6 +258,21 @@ def _from_slap_presets(env: str) -> dict[str, dict[str, BaselinePreset]]:
                         SACHERConfig(SB3SACConfig(1_000_000, learning_starts=min(1000 * limit, 1_000_000),
                                                   log_every=limit * 20)), 100),
     }
+    # The GPU path (physx_cuda, one batched simulator): the paper's values with more envs, and as many gradient
+    # steps per env step as the paper's settings (PPO: the same samples per update; SAC: one per env step).
+    gpu_envs = 32
+    out["ppo"]["gpu"] = preset(
+        "ppo", "gpu", f"GPU: the paper preset (1e6 env steps, batch 16, 10 epochs, rollout {limit} per env) on "
+        f"{gpu_envs} envs in one physx_cuda simulator (vec_env 'batched'); evaluation on physx_cpu as every entry's",
+        PPOBaselineConfig(SB3PPOConfig(1_000_000, n_envs=gpu_envs, n_steps=limit, log_every=limit * 20,
+                                       vec_env="batched", sim_backend="physx_cuda")), 100)
+    out["sac_her"]["gpu"] = preset(
+        "sac_her", "gpu", f"GPU: the paper preset on {gpu_envs} envs in one physx_cuda simulator (vec_env 'batched'), "
+        f"{gpu_envs} gradient steps per vector step (the paper's one per env step), so the learner, not the "
+        "simulator, sets its speed; evaluation on physx_cpu",
+        SACHERConfig(SB3SACConfig(1_000_000, learning_starts=min(1000 * limit, 1_000_000), log_every=limit * 20,
+                                  gradient_steps=gpu_envs, n_envs=gpu_envs, vec_env="batched",
+                                  sim_backend="physx_cuda")), 100)
     hrl_skills = HRL_SKILLS.get(env, "all")
     skill_note = (", activations only for the grounded skills whose static preconditions can hold "
                   f"({HRL_SKILLS_WHY[env]})" if hrl_skills == "static" else "")

@@ -25,7 +25,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from slap_bench.abstractions.structs import ObjectCentricState
+from slap_bench.abstractions.structs import ObjectCentricState, to_numpy
 from slap_bench.abstractions.system import System
 from slap_bench.baselines.base import BaselineMethod
 from slap_bench.baselines.common import (
@@ -40,6 +40,7 @@ from slap_bench.baselines.common import (
 )
 from slap_bench.baselines.ppo import mismatch_episodes, observation_dim
 from slap_bench.baselines.sb3_utils import SB3SACConfig, make_vec_env, train, train_summary
+from slap_bench.baselines.vec_env import BatchedTaskVecEnv, batched_system
 from slap_bench.harness.method import RunContext
 from slap_bench.planning.planner import Episode
 from slap_bench.shortcuts.mdp import scale_action
@@ -59,12 +60,17 @@ class GoalSpec:
     reference: tuple[str | None, ...] = ()
 
     def achieved(self, state: ObjectCentricState) -> np.ndarray:
-        def value(name: str, feature: str) -> float:
-            return float(state.get(state.object(name), feature)[0])
+        """The goal features of env 0, float32 ``(G,)``."""
+        return self.achieved_batch(state)[0]
+
+    def achieved_batch(self, state: ObjectCentricState) -> np.ndarray:
+        """The goal features of every env, float32 ``(B, G)``."""
+        def value(name: str, feature: str) -> np.ndarray:
+            return np.asarray(to_numpy(state.get(state.object(name), feature)), dtype=np.float64).reshape(-1)
 
         refs = self.reference or (None,) * len(self.features)
-        return np.array([value(o, f) - (0.0 if r is None else value(r, f)) for (o, f), r in zip(self.features, refs, strict=True)],
-                        dtype=np.float32)
+        columns = [value(o, f) - (0.0 if r is None else value(r, f)) for (o, f), r in zip(self.features, refs, strict=True)]
+        return np.stack(columns, axis=1).astype(np.float32)
 
     def record(self) -> dict[str, Any]:
         out: dict[str, Any] = {"features": [list(f) for f in self.features], "desired": list(self.desired),
@@ -149,6 +155,41 @@ class HerTaskEnv(TaskEnv):
         return goal_reward(achieved_goal, desired_goal, self.goal.tolerance)
 
 
+class BatchedHerVecEnv(BatchedTaskVecEnv):
+    """:class:`HerTaskEnv` with ``num_envs`` envs in one simulator (:class:`BatchedTaskVecEnv`): the same dict
+    observations, ``(N, ·)`` per key, reward from :meth:`compute_reward`."""
+
+    def __init__(self, system: System, task_seeds: list[int], goal: GoalSpec, num_envs: int,
+                 max_steps: int | None = None):
+        self.goal = goal
+        self.desired = np.asarray(goal.desired, dtype=np.float32)
+        super().__init__(system, task_seeds, num_envs, max_steps)
+
+    def _observation_space(self, dim: int) -> gym.spaces.Space:
+        flat = super()._observation_space(dim)
+        g = gym.spaces.Box(-np.inf, np.inf, shape=(len(self.goal.features),), dtype=np.float32)
+        return gym.spaces.Dict({"observation": flat, "achieved_goal": g, "desired_goal": g})
+
+    def _observe(self, state: ObjectCentricState) -> dict[str, np.ndarray]:
+        return {"observation": state.projection(self.objects), "achieved_goal": self.goal.achieved_batch(state),
+                "desired_goal": np.tile(self.desired, (self.num_envs, 1))}
+
+    def _rewards(self, obs: Any, success: np.ndarray) -> np.ndarray:
+        return self.compute_reward(obs["achieved_goal"], obs["desired_goal"], {})
+
+    @staticmethod
+    def _row(obs: Any, i: int) -> Any:
+        return {k: v[i].copy() for k, v in obs.items()}
+
+    @staticmethod
+    def _set_rows(obs: Any, rows: np.ndarray, new: Any) -> None:
+        for k, v in obs.items():
+            v[rows] = new[k][rows]
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        return goal_reward(achieved_goal, desired_goal, self.goal.tolerance)
+
+
 @dataclass(frozen=True)
 class SACHERConfig:
     sac: SB3SACConfig
@@ -194,8 +235,12 @@ class SACHERBaseline(BaselineMethod):
         if cfg.sac.learning_starts < episode:  # SB3's HER buffer cannot sample before an episode has ended
             raise ValueError(f"learning_starts={cfg.sac.learning_starts} < the training episode length {episode}")
         goal = derive_goal_spec(system, ctx.train_seeds[0], ctx.preset.slap.planner, cfg.tolerance)
-        vec = make_vec_env([functools.partial(HerTaskEnv, ctx.system_factory, list(ctx.train_seeds), goal,
-                                              cfg.train_episode_steps)])
+        if cfg.sac.vec_env == "batched":
+            vec = BatchedHerVecEnv(batched_system(ctx.system_factory, cfg.sac.n_envs, cfg.sac.sim_backend),
+                                   list(ctx.train_seeds), goal, cfg.sac.n_envs, cfg.train_episode_steps)
+        else:
+            vec = make_vec_env([functools.partial(HerTaskEnv, ctx.system_factory, list(ctx.train_seeds), goal,
+                                                  cfg.train_episode_steps)] * cfg.sac.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.sac.log_every, system.max_episode_steps, f"{self.name} ({ctx.env_name})")
         model, monitor = train(vec, lambda v: sac_model(v, cfg.sac, ctx.seed), cfg.sac.total_env_steps, curves,
                                self.checkpoint(ctx))

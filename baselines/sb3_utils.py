@@ -13,13 +13,15 @@ import numpy as np
 import torch
 
 from slap_bench.baselines.common import OMIT_IF_DEFAULT, CurveLogger, SaveSchedule, TrainingCheckpoint
+from slap_bench.baselines.vec_env import check_vec_env
 from slap_bench.shortcuts.mdp import gaussian_mean_std
 
 
 @dataclass(frozen=True)
 class SB3PPOConfig:
     """SB3 PPO settings. ``total_env_steps`` counts real env steps (an HRL decision that runs a skill
-    counts every step of it). ``n_envs > 1`` uses ``SubprocVecEnv`` (one process per env)."""
+    counts every step of it). ``n_envs > 1`` uses ``SubprocVecEnv`` (one process per env) unless ``vec_env``
+    is ``"batched"``."""
 
     total_env_steps: int
     n_envs: int = 1
@@ -40,6 +42,14 @@ class SB3PPOConfig:
     # passes ~1e19 its square overflows float32 and PPO stops on NaN. Actions are clipped to the box, so a
     # std beyond e^2 only saturates them further: bounding it there changes almost nothing else.
     max_log_std: float | None = field(default=None, metadata=OMIT_IF_DEFAULT)
+    # How the n_envs envs run (slap_bench/baselines/vec_env.py): "subproc", a process each, or "batched", one
+    # simulator holding them all; ``sim_backend`` (batched only) replaces the training envs' backend, e.g.
+    # "physx_cuda" for the ManiSkill tasks on a GPU. Evaluation always runs on the env's benchmark backend.
+    vec_env: str = field(default="subproc", metadata=OMIT_IF_DEFAULT)
+    sim_backend: str | None = field(default=None, metadata=OMIT_IF_DEFAULT)
+
+    def __post_init__(self) -> None:
+        check_vec_env(self.vec_env, self.sim_backend)
 
 
 @dataclass(frozen=True)
@@ -60,6 +70,14 @@ class SB3SACConfig:
     n_sampled_goal: int = 4
     goal_selection_strategy: str = "future"
     log_every: int = 10_000
+    # Parallel envs, as SB3PPOConfig's (one env unless set). SB3 runs ``gradient_steps`` updates per
+    # ``train_freq`` vector steps, i.e. per n_envs * train_freq env steps.
+    n_envs: int = field(default=1, metadata=OMIT_IF_DEFAULT)
+    vec_env: str = field(default="subproc", metadata=OMIT_IF_DEFAULT)
+    sim_backend: str | None = field(default=None, metadata=OMIT_IF_DEFAULT)
+
+    def __post_init__(self) -> None:
+        check_vec_env(self.vec_env, self.sim_backend)
 
 
 def make_vec_env(env_fns: Sequence[Callable[[], gym.Env]]):

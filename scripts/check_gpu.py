@@ -14,6 +14,9 @@ check:
 - ``throughput``: env steps/s under random actions, with and without predicate evaluation;
 - ``batched_skill``: the skills' motion primitive (bounded damped-least-squares IK steps of a top-down TCP
   pose) brings every env's TCP 6 cm above its first movable object, all envs at once;
+- ``partial_reset``: ``System.reset_envs`` restarts some envs on new tasks and leaves the others untouched;
+- ``batched_vec_env`` / ``batched_ppo``: the RL baselines' batched vector env restarts finished envs in place,
+  and PPO trains on it (env steps/s);
 - ``restore_repeatability``: the same random actions from a restored state, twice (exact on the CPU).
 
 Exit code 1 if a check fails.
@@ -137,6 +140,8 @@ def check_task(name: str, backend: str, n: int, steps: int) -> list[str]:
     log(task=name, check="batched_skill", ok=ok, fraction_within_1cm=frac, median_error_m=float(err.median()),
         seconds=round(time.perf_counter() - start, 2))
 
+    failures += _check_partial_reset(name, system, env, n)
+
     saved = env.get_state_tensor().clone()
     actions = [torch.rand((n, 8), generator=gen, device=env.device) * 2 - 1 for _ in range(10)]
     runs = []
@@ -149,8 +154,67 @@ def check_task(name: str, backend: str, n: int, steps: int) -> list[str]:
     log(task=name, check="restore_repeatability", exact=diff == 0.0, max_abs_diff=diff)
     if backend == "physx_cpu" and diff != 0.0:
         failures.append("restore_repeatability")
-    env.close()
+    env.close()  # one GPU simulator per process at a time: the vector env builds its own
+    failures += _check_batched_vec_env(name, system, n)
     return failures
+
+
+def _check_partial_reset(name: str, system: Any, env: Any, n: int) -> list[str]:
+    """``System.reset_envs`` on the odd envs (env 0 on the CPU's one env): they hold the tasks of their new
+    seeds (as a one-env CPU sim gives them), and the other envs' states do not change."""
+    from slap_bench.harness.envs import ENVS
+
+    idx = list(range(1, n, 2)) or [0]
+    new_seeds = [1000 + i for i in idx]
+    before = env.get_state_tensor().clone()
+    system.reset_envs(env, new_seeds, idx)
+    after = env.get_state_tensor()
+    kept = [i for i in range(n) if i not in idx]
+    kept_diff = float((after[kept] - before[kept]).abs().max()) if kept else 0.0
+    xyz = _object_xyz(system, after)
+    worst = 0.0
+    for i, seed in list(zip(idx, new_seeds, strict=True))[:SEEDED_ENVS]:
+        cpu = ENVS[name].system_factory(sim_backend="physx_cpu", **_reference_kwargs(env, i))()
+        ref_env = cpu.make_env(1)
+        cpu.reset(ref_env, seed)
+        worst = max(worst, float((xyz[i] - _object_xyz(cpu, ref_env.get_state_tensor())[0]).abs().max()))
+        ref_env.close()
+    ok = kept_diff == 0.0 and worst < POS_TOL
+    log(task=name, check="partial_reset", ok=ok, reset_envs=len(idx), kept_envs_max_change=kept_diff,
+        max_position_error_m=worst)
+    return [] if ok else ["partial_reset"]
+
+
+def _check_batched_vec_env(name: str, system: Any, n: int) -> list[str]:
+    """The flat RL baselines' batched vector env (``baselines/vec_env.py``): 20-step episodes under random
+    actions, so every env restarts twice in 45 steps (partial resets); then two PPO rollouts and updates."""
+    import numpy as np
+
+    from slap_bench.baselines.sb3_utils import SB3PPOConfig, ppo_model
+    from slap_bench.baselines.vec_env import BatchedTaskVecEnv
+
+    vec = BatchedTaskVecEnv(system, list(range(100)), n, max_steps=20)
+    vec.seed(0)
+    obs = vec.reset()
+    rng = np.random.default_rng(0)
+    ended, finite = 0, bool(np.isfinite(obs).all())
+    start = time.perf_counter()
+    for _ in range(45):
+        obs, _, dones, infos = vec.step(rng.uniform(-1, 1, size=(n, vec.action_space.shape[0])).astype(np.float32))
+        ended += int(dones.sum())
+        finite &= bool(np.isfinite(obs).all()) and all("terminal_observation" in infos[i] for i in np.flatnonzero(dones))
+    rate = 45 * n / (time.perf_counter() - start)
+    ok = finite and ended == 2 * n
+    log(task=name, check="batched_vec_env", ok=ok, num_envs=n, episodes_ended=ended, expected=2 * n,
+        steps_per_s=round(rate, 1))
+    cfg = SB3PPOConfig(32 * n, n_envs=n, n_steps=16, batch_size=min(256, 16 * n), n_epochs=1)
+    model = ppo_model(vec, cfg, seed=0)
+    start = time.perf_counter()
+    model.learn(total_timesteps=cfg.total_env_steps)
+    log(task=name, check="batched_ppo", num_envs=n, env_steps=int(model.num_timesteps),
+        steps_per_s=round(model.num_timesteps / (time.perf_counter() - start), 1))
+    vec.close()
+    return [] if ok else ["batched_vec_env"]
 
 
 def main(argv: list[str] | None = None) -> int:

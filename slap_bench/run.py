@@ -69,7 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--env", required=True, choices=sorted(ENVS), metavar="ENV",
                         help=f"one of: {', '.join(sorted(ENVS))}")
     parser.add_argument("--preset", default="default", metavar="PRESET",
-                        help="smoke | default | paper (see slap_bench/harness/presets.py; baselines: slap_bench/baselines/presets.py)")
+                        help="smoke | default | paper, and some baselines' own: gpu (3-D envs, physx_cuda), paper_batched "
+                             "(see slap_bench/harness/presets.py; baselines: slap_bench/baselines/presets.py)")
     parser.add_argument("--seed", nargs="+", type=_seed, default=[0], metavar="S", help="training seeds")
     parser.add_argument("--split", default="test", help="evaluation split (default: test)")
     parser.add_argument("--task-seeds", nargs="+", type=_seed, default=None, metavar="T",
@@ -113,6 +114,9 @@ def main(argv: list[str] | None = None) -> int:
         if set(task_seeds) & set(train_seeds):
             _fail(parser, f"task seeds {sorted(set(task_seeds) & set(train_seeds))} are training tasks; "
                           f"evaluate on held-out seeds")
+        why = preset.unavailable() if hasattr(preset, "unavailable") else None
+        if why is not None:
+            _fail(parser, f"preset {args.preset!r} of method {method_name} cannot run here: {why}")
         setups[method_name] = (preset, train_seeds)
     command = [Path(sys.executable).name, "-m", "slap_bench.run", *(argv if argv is not None else sys.argv[1:])]
     code = code_state()  # read before the run: files may change while it trains

@@ -25,7 +25,7 @@ def test_cpu_fallback_checks_every_task() -> None:
     checked = {(r["task"], r["check"]) for r in rows if "task" in r}
     for task in ("obstacle_tower", "cluttered_drawer", "cleanup_table"):
         for check in ("build_reset", "seeded_tasks", "initial_atoms", "throughput", "batched_skill",
-                      "restore_repeatability"):
+                      "partial_reset", "batched_vec_env", "batched_ppo", "restore_repeatability"):
             assert (task, check) in checked
     assert all(r["steps_per_s"] > 0 for r in rows if r["check"] == "throughput")
     assert rows[-1] == {"check": "done", "ok": True, "failures": []}

@@ -123,6 +123,23 @@ class System(ABC):
         """Reset ``env`` to the task(s) of ``seed`` and take the env's settle step if it needs one."""
         env.reset(seed=seed)
 
+    def reset_envs(self, env: SlapEnv, seeds: Sequence[int], env_idx: Sequence[int]) -> None:
+        """Reset only the envs ``env_idx`` (a partial reset), env ``env_idx[k]`` to the task of ``seeds[k]``;
+        the other envs keep their state and are not stepped. Resetting every env is :meth:`reset`."""
+        env_idx = [int(i) for i in env_idx]
+        seeds = [int(s) for s in seeds]
+        if len(seeds) != len(env_idx):
+            raise ValueError(f"{len(seeds)} seeds for {len(env_idx)} envs: give one task seed per reset env")
+        if sorted(env_idx) == list(range(env.num_envs)):
+            order = np.argsort(env_idx)
+            self.reset(env, [seeds[k] for k in order])
+        elif env_idx:
+            self._reset_envs(env, seeds, env_idx)
+
+    def _reset_envs(self, env: SlapEnv, seeds: list[int], env_idx: list[int]) -> None:
+        """A partial reset of some (not all) envs; the simulator's own (Obstacle 2D's ``options["env_idx"]``)."""
+        env.reset(seed=seeds, options={"env_idx": env_idx})
+
     def get_state(self, env: SlapEnv) -> np.ndarray:
         return np.asarray(env.get_state(), dtype=np.float64).copy()
 

@@ -88,6 +88,16 @@ class PandaTaskSystem(System):
         env.reset(seed=seed)
         env.step(hold_action(env.num_envs))
 
+    def _reset_envs(self, env: PandaTaskEnv, seeds: list[int], env_idx: list[int]) -> None:
+        """ManiSkill's partial reset (GPU sim), without the hold-still step (it would step every env).
+
+        ``BaseEnv.reset`` replaces the episode seeds of all envs with the ones it is given and rebuilds every
+        env's episode RNG from them, so the envs that keep their episode are passed their own seeds."""
+        episode_seeds = np.asarray(env._episode_seed, dtype=np.int64).copy()
+        episode_seeds[env_idx] = seeds
+        env.reset(seed=episode_seeds.tolist(),
+                  options={"env_idx": torch.as_tensor(env_idx, dtype=torch.long, device=env.device)})
+
     def flat_states(self, states: Any) -> torch.Tensor:
         """Flat states ``(B, state_dim)`` (numpy or torch, or one ``(state_dim,)`` row) as float32 torch."""
         if isinstance(states, np.ndarray):
