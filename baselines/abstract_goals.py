@@ -54,6 +54,7 @@ from slap_bench.baselines.sb3_utils import (
     train_summary,
 )
 from slap_bench.baselines.shortcut_data import ShortcutData, shortcut_data
+from slap_bench.baselines.vec_env import BatchedTaskVecEnv, batched_system
 from slap_bench.harness.method import RunContext, evaluate_planner
 from slap_bench.planning.graph import Edge, PlanningGraph
 from slap_bench.planning.planner import AbstractPlanner, Episode
@@ -127,6 +128,62 @@ class MultiShortcutEnv(gym.Env):
         truncated = self._t >= self.horizon and not reached
         info = {"is_success": reached, "env_steps": 1, "episode_env_steps": self._t}
         return self._obs(state), 0.0 if reached else -1.0, reached, truncated, info
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        return abstract_goal_reward(achieved_goal, desired_goal)
+
+
+class BatchedMultiShortcutVecEnv(BatchedTaskVecEnv):
+    """:class:`MultiShortcutEnv` with ``num_envs`` envs in one simulator (:class:`BatchedTaskVecEnv`): a
+    finished env restarts from a start state of a shortcut its generator draws (start states round-robin per
+    shortcut and env, as each ``MultiShortcutEnv`` does), restored into that env alone."""
+
+    def __init__(self, system: System, shortcuts: list[tuple[list[str], np.ndarray]], object_types: dict[str, str],
+                 horizon: int, num_envs: int, goal_env: bool = False) -> None:
+        self.targets = np.stack([multi_hot(system, parse_atoms(t, object_types)) for t, _ in shortcuts])
+        self.starts = [np.asarray(s, dtype=np.float64) for _, s in shortcuts]
+        self.goal_env = goal_env
+        super().__init__(system, [0], num_envs, horizon)
+        self.system.reset(self.env, [0] * num_envs)
+        self._next = np.zeros((num_envs, len(shortcuts)), dtype=np.int64)
+        self._k = np.zeros(num_envs, dtype=np.int64)  # each env's shortcut
+        self._masks_of: tuple[ObjectCentricState, np.ndarray] | None = None
+
+    def _observation_space(self, dim: int) -> gym.spaces.Space:
+        n_atoms = self.targets.shape[1]
+        if not self.goal_env:
+            return gym.spaces.Box(-np.inf, np.inf, shape=(dim + n_atoms,), dtype=np.float32)
+        g = gym.spaces.Box(0.0, 1.0, shape=(n_atoms,), dtype=np.float32)
+        return gym.spaces.Dict({"observation": super()._observation_space(dim), "achieved_goal": g, "desired_goal": g})
+
+    def _masks(self, state: ObjectCentricState) -> np.ndarray:
+        """(N, n_atoms) truth table of ``state``, evaluated once per state."""
+        if self._masks_of is None or self._masks_of[0] is not state:
+            self._masks_of = (state, self.system.atom_masks(state))
+        return self._masks_of[1]
+
+    def _observe(self, state: ObjectCentricState) -> Any:
+        features, target = state.projection(self.objects), self.targets[self._k]
+        if self.goal_env:
+            return {"observation": features, "achieved_goal": self._masks(state).astype(np.float32),
+                    "desired_goal": target.copy()}
+        return np.concatenate([features, target], axis=1)
+
+    def _success(self, state: ObjectCentricState) -> np.ndarray:
+        return np.all(self._masks(state) == (self.targets[self._k] > 0.5), axis=1)
+
+    def _rewards(self, obs: Any, success: np.ndarray) -> np.ndarray:
+        return np.where(success, 0.0, -1.0).astype(np.float32)
+
+    def _restart(self, env_idx: np.ndarray) -> None:
+        rows = []
+        for i in env_idx:
+            k = int(self._rng(i).integers(len(self.targets)))
+            starts = self.starts[k]
+            rows.append(starts[self._next[i, k] % len(starts)])
+            self._next[i, k] += 1
+            self._k[i] = k
+        self.system.set_state(self.env, np.stack(rows), env_idx.tolist())
 
     def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
         return abstract_goal_reward(achieved_goal, desired_goal)
@@ -248,7 +305,12 @@ class AbstractSubgoalsBaseline(BaselineMethod):
             return {}, {**data.counts(), "env_steps": dict(data.env_steps), "learned": 0}, meta
         make = functools.partial(MultiShortcutEnv, ctx.system_factory, _shortcut_list(data), meta["object_types"],
                                  ctx.preset.slap.shortcut_horizon)
-        vec = make_vec_env([make] * cfg.ppo.n_envs)
+        if cfg.ppo.vec_env == "batched":
+            vec = BatchedMultiShortcutVecEnv(batched_system(ctx.system_factory, cfg.ppo.n_envs, cfg.ppo.sim_backend),
+                                             _shortcut_list(data), meta["object_types"],
+                                             ctx.preset.slap.shortcut_horizon, cfg.ppo.n_envs)
+        else:
+            vec = make_vec_env([make] * cfg.ppo.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.ppo.log_every, ctx.preset.slap.shortcut_horizon,
                              f"{self.name} ({ctx.env_name})")
         model, monitor = train(vec, lambda v: ppo_model(v, cfg.ppo, ctx.seed), budget, curves, self.checkpoint(ctx))
@@ -327,8 +389,14 @@ class AbstractHERBaseline(BaselineMethod):
         if not data.selected:
             return {}, {**data.counts(), "env_steps": dict(data.env_steps), "learned": 0}, meta
         pool = np.stack([multi_hot(system, parse_atoms(t, meta["object_types"])) for t in meta["targets"]])
-        vec = make_vec_env([functools.partial(MultiShortcutEnv, ctx.system_factory, _shortcut_list(data),
-                                              meta["object_types"], ctx.preset.slap.shortcut_horizon, True)])
+        if cfg.sac.vec_env == "batched":
+            vec = BatchedMultiShortcutVecEnv(batched_system(ctx.system_factory, cfg.sac.n_envs, cfg.sac.sim_backend),
+                                             _shortcut_list(data), meta["object_types"],
+                                             ctx.preset.slap.shortcut_horizon, cfg.sac.n_envs, goal_env=True)
+        else:
+            vec = make_vec_env([functools.partial(MultiShortcutEnv, ctx.system_factory, _shortcut_list(data),
+                                                  meta["object_types"], ctx.preset.slap.shortcut_horizon, True)]
+                               * cfg.sac.n_envs)
         curves = CurveLogger(ctx.out_dir, cfg.sac.log_every, ctx.preset.slap.shortcut_horizon,
                              f"{self.name} ({ctx.env_name})")
         buffer_class, buffer_kwargs = node_her_buffer(pool)

@@ -177,15 +177,6 @@ class BatchedHerVecEnv(BatchedTaskVecEnv):
     def _rewards(self, obs: Any, success: np.ndarray) -> np.ndarray:
         return self.compute_reward(obs["achieved_goal"], obs["desired_goal"], {})
 
-    @staticmethod
-    def _row(obs: Any, i: int) -> Any:
-        return {k: v[i].copy() for k, v in obs.items()}
-
-    @staticmethod
-    def _set_rows(obs: Any, rows: np.ndarray, new: Any) -> None:
-        for k, v in obs.items():
-            v[rows] = new[k][rows]
-
     def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
         return goal_reward(achieved_goal, desired_goal, self.goal.tolerance)
 

@@ -109,22 +109,39 @@ class BatchedTaskVecEnv(VecEnv):
     def _rewards(self, obs: Any, success: np.ndarray) -> np.ndarray:
         return np.full(self.num_envs, -1.0, dtype=np.float32)
 
+    def _success(self, state: ObjectCentricState) -> np.ndarray:
+        """(N,) bool: has each env's episode reached its goal (here: the task's success)."""
+        return np.asarray(to_numpy(self.env.evaluate()["success"]), dtype=bool).reshape(self.num_envs)
+
+    def _restart(self, env_idx: np.ndarray) -> None:
+        """Start new episodes in the envs ``env_idx`` (all of them at :meth:`reset`): each on a training task
+        drawn by its generator."""
+        self.tasks[env_idx] = self._draw_tasks(env_idx)
+        if len(env_idx) == self.num_envs:
+            self.system.reset(self.env, self.tasks.tolist())
+        else:
+            self.system.reset_envs(self.env, self.tasks[env_idx].tolist(), env_idx.tolist())
+
     @staticmethod
     def _row(obs: Any, i: int) -> Any:
-        return obs[i].copy()
+        """Env ``i``'s observation (a flat array, or a dict of arrays)."""
+        return {k: v[i].copy() for k, v in obs.items()} if isinstance(obs, dict) else obs[i].copy()
 
     @staticmethod
     def _set_rows(obs: Any, rows: np.ndarray, new: Any) -> None:
-        obs[rows] = new[rows]
+        for key in obs if isinstance(obs, dict) else (None,):
+            target, source = (obs, new) if key is None else (obs[key], new[key])
+            target[rows] = source[rows]
 
     # ---- tasks --------------------------------------------------------------------------------------------
+    def _rng(self, i: int) -> np.random.Generator:
+        """Env ``i``'s generator (seeded by :meth:`seed` at the next :meth:`reset`, else from entropy)."""
+        if self._rngs[i] is None:
+            self._rngs[i] = seeding.np_random(None)[0]
+        return self._rngs[i]
+
     def _draw_tasks(self, env_idx: Sequence[int]) -> list[int]:
-        tasks = []
-        for i in env_idx:
-            if self._rngs[i] is None:
-                self._rngs[i] = seeding.np_random(None)[0]
-            tasks.append(self.task_seeds[int(self._rngs[i].integers(len(self.task_seeds)))])
-        return tasks
+        return [self.task_seeds[int(self._rng(i).integers(len(self.task_seeds)))] for i in env_idx]
 
     # ---- VecEnv ---------------------------------------------------------------------------------------
     def reset(self) -> Any:
@@ -133,8 +150,7 @@ class BatchedTaskVecEnv(VecEnv):
                 self._rngs[i] = seeding.np_random(seed)[0]
         self._reset_seeds()
         self._reset_options()
-        self.tasks[:] = self._draw_tasks(range(self.num_envs))
-        self.system.reset(self.env, self.tasks.tolist())
+        self._restart(np.arange(self.num_envs))
         self._t[:] = 0
         return self._observe(self.system.perceive(self.env))
 
@@ -145,8 +161,9 @@ class BatchedTaskVecEnv(VecEnv):
         assert self._actions is not None, "step_async first"
         self.env.step(scale_action(self.system, self._actions.reshape(self.num_envs, -1)))
         self._t += 1
-        obs = self._observe(self.system.perceive(self.env))
-        success = np.asarray(to_numpy(self.env.evaluate()["success"]), dtype=bool).reshape(self.num_envs)
+        state = self.system.perceive(self.env)
+        obs = self._observe(state)
+        success = self._success(state)
         rewards = self._rewards(obs, success)
         truncated = (self._t >= self.max_steps) & ~success
         dones = success | truncated
@@ -159,8 +176,7 @@ class BatchedTaskVecEnv(VecEnv):
         if finished.size:
             for i in finished:
                 infos[i]["terminal_observation"] = self._row(obs, i)
-            self.tasks[finished] = self._draw_tasks(finished)
-            self.system.reset_envs(self.env, self.tasks[finished].tolist(), finished.tolist())
+            self._restart(finished)
             self._t[finished] = 0
             self._set_rows(obs, finished, self._observe(self.system.perceive(self.env)))
         return obs, rewards, dones, infos

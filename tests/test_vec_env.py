@@ -105,6 +105,12 @@ def test_partial_reset_restarts_only_the_named_envs() -> None:
     with pytest.raises(ValueError, match="2 seeds for 1 envs"):
         system.reset_envs(env, [1, 2], [0])
 
+    rows = system.get_state(env)
+    system.set_state(env, rows[[0]], [2])  # restore env 0's state into env 2 alone
+    np.testing.assert_array_equal(system.get_state(env), rows[[0, 1, 0]])
+    system.set_state(env, rows, [1, 2, 0])  # all envs, rows in env_idx order
+    np.testing.assert_array_equal(system.get_state(env), rows[[2, 0, 1]])
+
 
 def test_bad_vector_env_settings_are_refused_by_name() -> None:
     with pytest.raises(ValueError, match=r"vec_env='gpu' is not one of \['subproc', 'batched'\]"):
@@ -119,10 +125,10 @@ def test_bad_vector_env_settings_are_refused_by_name() -> None:
         BatchedTaskVecEnv(FACTORY(), [], 2)
 
 
-@pytest.mark.parametrize("method_name", ["ppo", "sac_her"])
+@pytest.mark.parametrize("method_name", ["ppo", "sac_her", "abstract_subgoals", "abstract_her"])
 def test_batched_training_through_the_method_matches_process_envs(tmp_path, method_name: str) -> None:
-    """PPO and SAC+HER train (checkpoints, learning curve, stored policy) the same with ``vec_env="batched"``
-    as with one process per env, and evaluate."""
+    """Each baseline with a batched vector env trains (checkpoints, learning curve, stored policy) the same
+    with ``vec_env="batched"`` as with one process per env, and evaluates."""
     from dataclasses import replace
 
     from slap_bench.baselines.presets import baseline_presets
@@ -130,7 +136,7 @@ def test_batched_training_through_the_method_matches_process_envs(tmp_path, meth
     from slap_bench.harness.methods import METHODS
 
     smoke = baseline_presets(method_name, "obstacle2d")["smoke"]
-    key = "ppo" if method_name == "ppo" else "sac"
+    key = "sac" if method_name.endswith("her") else "ppo"
     policies, curves = [], []
     for kind in ("batched", "subproc"):
         algo = replace(getattr(smoke.config, key), total_env_steps=400, n_envs=2, vec_env=kind)
@@ -159,3 +165,34 @@ def test_gpu_preset_without_a_gpu_is_refused_before_any_work(tmp_path, monkeypat
     err = capsys.readouterr().err
     assert "preset 'gpu' of method ppo cannot run here: sim_backend='physx_cuda' needs an NVIDIA GPU" in err
     assert not (tmp_path / "out").exists()
+
+
+def _shortcuts():
+    """Two shortcuts of Obstacle 2D: back to the start states' own abstract state (reached at once, so envs
+    restart often) and one atom short of it (never equal, so episodes run to the horizon)."""
+    from slap_bench.abstractions.structs import format_atoms
+
+    system = FACTORY()
+    env = system.make_env(1)
+    starts = []
+    for task in (1, 2, 3):
+        system.reset(env, task)
+        starts.append(system.get_state(env)[0])
+    own = format_atoms(system.abstract(system.perceive(env))[0])
+    types = {o.name: o.type for o in system.objects}
+    return [(own, np.stack(starts)), (own[:-1], np.stack(starts[::-1]))], types
+
+
+@pytest.mark.parametrize("goal_env", [False, True])
+def test_batched_shortcut_env_reproduces_one_shortcut_env_per_env(goal_env: bool) -> None:
+    """The Abstract baselines' MDP: restarts from the shortcuts' start states restored into single envs."""
+    from slap_bench.baselines.abstract_goals import BatchedMultiShortcutVecEnv, MultiShortcutEnv
+
+    shortcuts, types = _shortcuts()
+    n = 3
+    batched = BatchedMultiShortcutVecEnv(FACTORY(), shortcuts, types, 6, n, goal_env=goal_env)
+    reference = DummyVecEnv([functools.partial(MultiShortcutEnv, FACTORY, shortcuts, types, 6, goal_env)] * n)
+    ended = _drive_both(batched, reference, steps=30)
+    assert ended >= 15  # every env restarts several times
+    assert batched._next.sum() == ended + n  # each restart takes the next start state of its shortcut
+

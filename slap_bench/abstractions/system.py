@@ -143,11 +143,26 @@ class System(ABC):
     def get_state(self, env: SlapEnv) -> np.ndarray:
         return np.asarray(env.get_state(), dtype=np.float64).copy()
 
-    def set_state(self, env: SlapEnv, states: np.ndarray) -> None:
+    def set_state(self, env: SlapEnv, states: np.ndarray, env_idx: Sequence[int] | None = None) -> None:
+        """Restore ``states`` (one row for all envs, or one per env) into every env, or with ``env_idx`` into
+        those envs only (row ``k`` into env ``env_idx[k]``; the other envs keep their state)."""
         states = np.asarray(states, dtype=np.float64)
+        rows = env.num_envs if env_idx is None else len(env_idx)
         if states.ndim == 1:
-            states = np.broadcast_to(states, (env.num_envs, states.shape[0]))
+            states = np.broadcast_to(states, (rows, states.shape[0]))
+        if env_idx is not None and sorted(int(i) for i in env_idx) != list(range(env.num_envs)):
+            self._set_states(env, np.ascontiguousarray(states), [int(i) for i in env_idx])
+            return
+        if env_idx is not None:
+            states = states[np.argsort(np.asarray(env_idx))]
         env.set_state(np.ascontiguousarray(states))
+
+    def _set_states(self, env: SlapEnv, states: np.ndarray, env_idx: list[int]) -> None:
+        """Restore some (not all) envs: here the others' own state is written back with them, which is exact
+        for a simulator whose state vector is all it keeps (Obstacle 2D)."""
+        full = self.get_state(env)
+        full[env_idx] = states
+        env.set_state(full)
 
     def policy_objects(self, relevant: Iterable[Object]) -> list[Object]:
         """Objects whose features a shortcut policy observes: the robot, then the relevant objects with

@@ -98,6 +98,10 @@ class PandaTaskSystem(System):
         env.reset(seed=episode_seeds.tolist(),
                   options={"env_idx": torch.as_tensor(env_idx, dtype=torch.long, device=env.device)})
 
+    def _set_states(self, env: PandaTaskEnv, states: np.ndarray, env_idx: list[int]) -> None:
+        """ManiSkill restores by index (GPU sim; the CPU sim holds one env)."""
+        env.set_state(states, env_idx=torch.as_tensor(env_idx, dtype=torch.long, device=env.device))
+
     def flat_states(self, states: Any) -> torch.Tensor:
         """Flat states ``(B, state_dim)`` (numpy or torch, or one ``(state_dim,)`` row) as float32 torch."""
         if isinstance(states, np.ndarray):
