@@ -196,3 +196,23 @@ def test_batched_shortcut_env_reproduces_one_shortcut_env_per_env(goal_env: bool
     assert ended >= 15  # every env restarts several times
     assert batched._next.sum() == ended + n  # each restart takes the next start state of its shortcut
 
+
+
+def test_vec_env_benchmark_writes_its_figures_once(tmp_path) -> None:
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "bench_vec_env.py"
+    out = tmp_path / "vec_env.json"
+    args = [sys.executable, str(script), "--num-envs", "2", "--steps", "40", "--ppo-steps", "0", "--out", str(out)]
+    done = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    data = json.loads(out.read_text())
+    assert [(r["vec_env"], r["num_envs"]) for r in data["measurements"]] == [("batched", 2), ("dummy", 2), ("subproc", 2)]
+    assert all(r["env_steps_per_s"] > 0 for r in data["measurements"]) and data["provenance"]["command"]
+    again = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 2 and "exists" in again.stderr
+    bad = subprocess.run([sys.executable, str(script), "--num-envs", "0"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "--num-envs 0 is not valid" in bad.stderr
