@@ -1,5 +1,5 @@
-"""Vector envs of the full task for the flat RL baselines (PPO, SAC+HER): N envs in processes, or in one
-batched simulator.
+"""Vector envs of the RL baselines that step one env per decision (PPO, SAC+HER, Abstract Subgoals, Abstract
+HER): N envs in processes, or in one batched simulator.
 
 ``subproc`` (the default) runs one :class:`~slap_bench.baselines.common.TaskEnv` per process
 (``SubprocVecEnv``; one env: ``DummyVecEnv``): what ManiSkill's CPU sim allows, one env per simulator.
@@ -11,7 +11,9 @@ the CPU.
 
 Both kinds give each env the same task sequence for the same seed (env i draws its tasks with a generator
 seeded ``seed + i``, as SB3 seeds ``TaskEnv`` i), so on a simulator whose partial reset equals a fresh one
-(Obstacle 2D) ``batched`` reproduces ``subproc`` transition for transition.
+(Obstacle 2D) ``batched`` reproduces ``subproc`` transition for transition. Subclasses change what an episode
+is: :class:`~slap_bench.baselines.sac_her.BatchedHerVecEnv` (goal dict observations) and
+:class:`~slap_bench.baselines.abstract_goals.BatchedMultiShortcutVecEnv` (episodes from shortcut start states).
 """
 
 from __future__ import annotations
