@@ -72,9 +72,17 @@ def test_presets_are_derived_for_every_env_with_slap_presets() -> None:
 
     for method in FAST + SLOW:
         presets = baseline_presets(method, "obstacle_tower")
-        assert set(presets) == {"smoke", "default", "paper"}
+        gpu = {"gpu"} if method in ("ppo", "sac_her") else set()  # the flat RL baselines batch on physx_cuda
+        assert set(presets) == {"smoke", "default", "paper"} | gpu
         for name, preset in presets.items():
-            assert preset.method == method and preset.slap == PRESETS["obstacle_tower"][name].slap
+            like = "paper" if name == "gpu" else name
+            assert preset.method == method and preset.slap == PRESETS["obstacle_tower"][like].slap
+    for method, key in (("ppo", "ppo"), ("sac_her", "sac")):
+        gpu = getattr(baseline_presets(method, "obstacle_tower")["gpu"].config, key)
+        paper = getattr(baseline_presets(method, "obstacle_tower")["paper"].config, key)
+        assert (gpu.vec_env, gpu.sim_backend, gpu.n_envs, gpu.total_env_steps) == ("batched", "physx_cuda", 32, 1_000_000)
+        assert gpu.learning_rate == paper.learning_rate and gpu.batch_size == paper.batch_size
+    assert baseline_presets("sac_her", "obstacle_tower")["gpu"].config.sac.gradient_steps == 32  # 1 per env step
     paper = {m: baseline_presets(m, "obstacle_tower")["paper"].config for m in FAST + SLOW}
     assert paper["ppo"].ppo.total_env_steps == paper["hrl"].ppo.total_env_steps == 1_000_000
     assert paper["sac_her"].sac.total_env_steps == 1_000_000 and paper["sol"].total_env_steps == 50_000_000
