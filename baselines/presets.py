@@ -67,7 +67,7 @@ def _obstacle2d() -> dict[str, dict[str, BaselinePreset]]:
                         "tasks. Measured ~280 env steps/s (1 env, loaded 2-core CPU): 1e6 fits here (~1 h)", PPOBaselineConfig(SB3PPOConfig(1_000_000, n_envs=4)), 100),
         "paper_batched": preset("ppo", "paper_batched", "The paper preset with its 4 envs in one batched simulator "
                                 "(vec_env 'batched', one process) instead of 4 processes: the same transitions and "
-                                "updates (tests/test_vec_env.py), 1.3x the env steps/s here",
+                                "updates (tests/test_vec_env.py), 1.7x the env steps/s here (scripts/bench_vec_env.py)",
                                 PPOBaselineConfig(SB3PPOConfig(1_000_000, n_envs=4, vec_env="batched")), 100),
     }
     out["sac_her"] = {
