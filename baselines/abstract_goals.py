@@ -40,6 +40,7 @@ from slap_bench.baselines.common import (
     CurveLogger,
     ModelStore,
     feature_objects,
+    goal_observation_space,
     seed_everything,
     task_observation,
 )
@@ -90,10 +91,7 @@ class MultiShortcutEnv(gym.Env):
         n_atoms = len(self.system.atom_table.atoms)
         dim = observation_dim(self.system)
         if goal_env:
-            g = gym.spaces.Box(0.0, 1.0, shape=(n_atoms,), dtype=np.float32)
-            self.observation_space = gym.spaces.Dict({
-                "observation": gym.spaces.Box(-np.inf, np.inf, shape=(dim,), dtype=np.float32),
-                "achieved_goal": g, "desired_goal": g})
+            self.observation_space = goal_observation_space(dim, n_atoms, multi_hot=True)
         else:
             self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(dim + n_atoms,), dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.system.action_space.shape[0],), dtype=np.float32)
@@ -153,8 +151,7 @@ class BatchedMultiShortcutVecEnv(BatchedTaskVecEnv):
         n_atoms = self.targets.shape[1]
         if not self.goal_env:
             return gym.spaces.Box(-np.inf, np.inf, shape=(dim + n_atoms,), dtype=np.float32)
-        g = gym.spaces.Box(0.0, 1.0, shape=(n_atoms,), dtype=np.float32)
-        return gym.spaces.Dict({"observation": super()._observation_space(dim), "achieved_goal": g, "desired_goal": g})
+        return goal_observation_space(dim, n_atoms, multi_hot=True)
 
     def _masks(self, state: ObjectCentricState) -> np.ndarray:
         """(N, n_atoms) truth table of ``state``, evaluated once per state."""
@@ -413,10 +410,7 @@ class AbstractHERBaseline(BaselineMethod):
         if "policy.pt" not in store.manifest["files"] or not _same_objects(system, meta):  # no learned edges
             return evaluate_planner(AbstractPlanner(system, slap.planner), system, task_seeds, self.name,
                                     video_dir, num_videos, ctx.progress, on_episode=ctx.on_episode)
-        n_atoms = len(meta["atoms"])
-        g = gym.spaces.Box(0.0, 1.0, shape=(n_atoms,), dtype=np.float32)
-        space = gym.spaces.Dict({"observation": gym.spaces.Box(-np.inf, np.inf, shape=(meta["obs_dim"],),
-                                                               dtype=np.float32), "achieved_goal": g, "desired_goal": g})
+        space = goal_observation_space(meta["obs_dim"], len(meta["atoms"]), multi_hot=True)
         policy = sac_policy(space, meta["act_dim"], cfg.sac.net_arch)
         policy.load_state_dict(store.load_state("policy.pt"))
         policy.set_training_mode(False)

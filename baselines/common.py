@@ -46,6 +46,16 @@ def task_observation(state: ObjectCentricState, objects: Sequence[Object]) -> np
     return state.projection(objects)[0]
 
 
+def goal_observation_space(obs_dim: int, goal_dim: int, multi_hot: bool = False) -> gym.spaces.Dict:
+    """The GoalEnv observation of the HER baselines: ``observation`` (every object's features, ``(obs_dim,)``),
+    ``achieved_goal`` and ``desired_goal`` (``(goal_dim,)``: goal features, or multi-hot abstract states in
+    ``[0, 1]``)."""
+    low, high = (0.0, 1.0) if multi_hot else (-np.inf, np.inf)
+    goal = gym.spaces.Box(low, high, shape=(goal_dim,), dtype=np.float32)
+    features = gym.spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32)
+    return gym.spaces.Dict({"observation": features, "achieved_goal": goal, "desired_goal": goal})
+
+
 def hold_action(system: System, state: ObjectCentricState | None = None) -> np.ndarray:
     """The env action of a no-op: the centre of the action box (zero deltas, grip unchanged in 2-D).
 

@@ -35,6 +35,7 @@ from slap_bench.baselines.common import (
     TaskEnv,
     evaluate_episodes,
     feature_objects,
+    goal_observation_space,
     seed_everything,
     task_observation,
 )
@@ -132,9 +133,7 @@ class HerTaskEnv(TaskEnv):
         super().__init__(system_factory, task_seeds, max_steps)
         self.goal = goal
         self.desired = np.asarray(goal.desired, dtype=np.float32)
-        flat = self.observation_space
-        g = gym.spaces.Box(-np.inf, np.inf, shape=(len(goal.features),), dtype=np.float32)
-        self.observation_space = gym.spaces.Dict({"observation": flat, "achieved_goal": g, "desired_goal": g})
+        self.observation_space = goal_observation_space(self.observation_space.shape[0], len(goal.features))
 
     def goal_obs(self, state: ObjectCentricState) -> dict[str, np.ndarray]:
         return {"observation": task_observation(state, self.objects), "achieved_goal": self.goal.achieved(state),
@@ -166,9 +165,7 @@ class BatchedHerVecEnv(BatchedTaskVecEnv):
         super().__init__(system, task_seeds, num_envs, max_steps)
 
     def _observation_space(self, dim: int) -> gym.spaces.Space:
-        flat = super()._observation_space(dim)
-        g = gym.spaces.Box(-np.inf, np.inf, shape=(len(self.goal.features),), dtype=np.float32)
-        return gym.spaces.Dict({"observation": flat, "achieved_goal": g, "desired_goal": g})
+        return goal_observation_space(dim, len(self.goal.features))
 
     def _observe(self, state: ObjectCentricState) -> dict[str, np.ndarray]:
         return {"observation": state.projection(self.objects), "achieved_goal": self.goal.achieved_batch(state),
@@ -251,9 +248,7 @@ class SACHERBaseline(BaselineMethod):
                                      f"policy observes {meta['obs_dim']} features, this env has {observation_dim(system)}")
         goal = GoalSpec.from_record(meta["goal"])
         objects = feature_objects(system)
-        g = gym.spaces.Box(-np.inf, np.inf, shape=(len(goal.features),), dtype=np.float32)
-        space = gym.spaces.Dict({"observation": gym.spaces.Box(-np.inf, np.inf, shape=(meta["obs_dim"],),
-                                                               dtype=np.float32), "achieved_goal": g, "desired_goal": g})
+        space = goal_observation_space(meta["obs_dim"], len(goal.features))
         policy = sac_policy(space, meta["act_dim"], cfg.sac.net_arch)
         policy.load_state_dict(store.load_state("policy.pt"))
         policy.set_training_mode(False)
