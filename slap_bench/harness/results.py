@@ -11,17 +11,16 @@ import base64
 import datetime as dt
 import hashlib
 import json
-import platform
 import statistics
 import subprocess
 import sys
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from slap_bench.harness.splits import seeds_sha256
+from slap_bench.machine import hardware, package_versions
 from slap_bench.planning.planner import Episode
 
 LEGACY_SCHEMA = "slap_bench.results/v1"  # the format before leaderboard submissions (convertible)
@@ -106,18 +105,6 @@ def provenance(
     code: tuple[str | None, bool | None] | None = None,
 ) -> dict[str, Any]:
     commit, dirty = code if code is not None else code_state()
-    versions = {}
-    for name in _PACKAGES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = None
-    try:
-        import os
-
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cores = None
     return {
         "commit": commit,
         "dirty": dirty,
@@ -125,9 +112,8 @@ def provenance(
         "started_utc": started.strftime("%Y-%m-%dT%H:%M:%SZ"),
         "wall_clock_s": round(wall_clock_s, 2),
         "python": sys.version.split()[0],
-        "versions": versions,
-        "hardware": {"machine": platform.machine(), "processor": platform.processor() or None,
-                     "cpu_cores": cores, "system": platform.system(), "gpu": None},
+        "versions": package_versions(_PACKAGES),
+        "hardware": hardware(),
     }
 
 

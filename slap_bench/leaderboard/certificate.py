@@ -18,10 +18,8 @@ from __future__ import annotations
 import binascii
 import datetime as dt
 import hashlib
-import platform
 import sys
 from collections import Counter
-from importlib import metadata
 from typing import Any
 
 import numpy as np
@@ -29,6 +27,7 @@ import numpy as np
 from slap_bench.leaderboard.loading import content_sha256
 from slap_bench.leaderboard.schema import Certificate, CertifiedEpisode, Hardware, Submission
 from slap_bench.leaderboard.validate import decode_actions_strict
+from slap_bench.machine import hardware, package_versions
 
 DEFAULT_SAMPLE = 10
 _PACKAGES = ("slap_bench", "numpy", "gymnasium", "pymunk", "torch", "mani-skill", "sapien", "pydantic")
@@ -45,29 +44,7 @@ def sample_episodes(sub: Submission, k: int, seed: int = 0) -> list[tuple[int, i
 
 
 def _software() -> dict[str, str | None]:
-    out: dict[str, str | None] = {"python": sys.version.split()[0]}
-    for name in _PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
-    return out
-
-
-def _hardware() -> Hardware:
-    import os
-
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cores = os.cpu_count()
-    return Hardware(
-        machine=platform.machine() or None,
-        processor=platform.processor() or None,
-        cpu_cores=cores,
-        system=platform.system() or None,
-        gpu=None,
-    )
+    return {"python": sys.version.split()[0], **package_versions(_PACKAGES)}
 
 
 def replay_episode(system: Any, episode: Any, max_episode_steps: int) -> CertifiedEpisode:
@@ -168,7 +145,7 @@ def certify(data: dict[str, Any], sample: int = DEFAULT_SAMPLE, seed: int = 0) -
         episodes=results,
         sim_backend=backend,
         software=_software(),
-        hardware=_hardware(),
+        hardware=Hardware(**hardware()),
     )
 
 

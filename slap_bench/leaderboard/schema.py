@@ -87,6 +87,11 @@ class Hardware(_Model):
     cpu_cores: int | None = Field(default=None, ge=1)
     system: str | None = None
     gpu: str | None = None
+    cpu_capability: str | None = Field(
+        default=None,
+        description="torch's CPU kernel set (DEFAULT, AVX2, AVX512, ...); CPU float results can differ between "
+                    "processors, so bit-for-bit retraining is expected on the same processor and kernel set",
+    )
 
 
 class Compute(_Model):
