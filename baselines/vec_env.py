@@ -24,13 +24,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import torch
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import VecEnv
 
 from slap_bench.abstractions.structs import ObjectCentricState, to_numpy
 from slap_bench.abstractions.system import System
 from slap_bench.baselines.common import feature_objects
+from slap_bench.machine import cuda_missing
 from slap_bench.shortcuts.mdp import scale_action
 
 VEC_ENV_KINDS = ("subproc", "batched")
@@ -52,9 +52,10 @@ def training_system_factory(system_factory: Callable[[], System], sim_backend: s
 
 def backend_unavailable(sim_backend: str | None) -> str | None:
     """Why the training backend ``sim_backend`` cannot run on this machine, or None if it can."""
-    if sim_backend == "physx_cuda" and not torch.cuda.is_available():
-        return ("sim_backend='physx_cuda' needs an NVIDIA GPU, and torch sees none here: on the CPU use a preset "
-                "whose envs run one simulator per process (vec_env='subproc'), e.g. 'paper'")
+    missing = cuda_missing() if sim_backend == "physx_cuda" else None
+    if missing is not None:
+        return (f"sim_backend='physx_cuda' needs an NVIDIA GPU ({missing}): on the CPU use a preset whose envs run "
+                "one simulator per process (vec_env='subproc'), e.g. 'paper'")
     return None
 
 

@@ -32,6 +32,8 @@ from typing import Any
 
 import torch
 
+from slap_bench.machine import cuda_missing
+
 TASKS = ("obstacle_tower", "cluttered_drawer", "cleanup_table")
 HOVER = 0.06  # m above the object
 SEEDED_ENVS = 8  # envs compared with a single-env CPU sim
@@ -230,8 +232,9 @@ def main(argv: list[str] | None = None) -> int:
 
     backend = "physx_cpu" if args.cpu else "physx_cuda"
     n = 1 if args.cpu else args.num_envs
-    if not args.cpu and not torch.cuda.is_available():
-        log(check="cuda", ok=False, error="torch sees no CUDA device; use --cpu for the CPU fallback")
+    missing = None if args.cpu else cuda_missing()
+    if missing is not None:
+        log(check="cuda", ok=False, error=f"{missing}; use --cpu for the CPU fallback")
         return 1
     failures = [f"{name}.{f}" for name in args.env for f in check_task(name, backend, n, args.steps)]
     log(check="done", ok=not failures, failures=failures)

@@ -60,3 +60,16 @@ def hardware() -> dict[str, Any]:
         "machine": platform.machine() or None, "processor": processor_name(), "cpu_cores": cpu_cores(),
         "system": platform.system() or None, "gpu": gpu, "cpu_capability": torch.backends.cpu.get_cpu_capability(),
     }
+
+
+def cuda_missing() -> str | None:
+    """Why torch cannot use a CUDA GPU here (None if it can): a CPU-only torch build (what
+    ``scripts/setup.sh`` installs where the package index serves the CPU wheel), or no device it can see."""
+    import torch
+
+    if torch.cuda.is_available():
+        return None
+    if torch.version.cuda is None:
+        return (f"torch {torch.__version__} is a CPU-only build; on a machine with an NVIDIA GPU install a CUDA "
+                "build of the same version (e.g. from https://download.pytorch.org/whl/)")
+    return f"torch {torch.__version__} (CUDA {torch.version.cuda}) sees no CUDA device"

@@ -37,3 +37,16 @@ def test_provenance_records_processor_and_cpu_capability() -> None:
 def test_package_versions_name_missing_packages() -> None:
     versions = machine.package_versions(("torch", "no-such-distribution-xyz"))
     assert torch.__version__.startswith(versions["torch"]) and versions["no-such-distribution-xyz"] is None
+
+
+def test_cuda_missing_names_a_cpu_only_build(monkeypatch: pytest.MonkeyPatch) -> None:
+    from slap_bench.baselines.vec_env import backend_unavailable
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.setattr(torch.version, "cuda", None)
+    assert "is a CPU-only build" in machine.cuda_missing()
+    assert "CPU-only build" in backend_unavailable("physx_cuda") and backend_unavailable("physx_cpu") is None
+    monkeypatch.setattr(torch.version, "cuda", "12.8")
+    assert machine.cuda_missing().endswith("(CUDA 12.8) sees no CUDA device")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert machine.cuda_missing() is None and backend_unavailable("physx_cuda") is None
