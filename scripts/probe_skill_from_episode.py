@@ -24,7 +24,11 @@ from slap_bench.harness.envs import ENVS
 
 
 def _robot(state) -> list[float]:
-    return [round(float(v), 3) for v in state.features["robot"][0, 0].detach().cpu().numpy()]
+    """The first robot's features in env 0 (numpy on Obstacle 2D, torch on the ManiSkill envs)."""
+    features = state.features["robot"][0, 0]
+    if hasattr(features, "detach"):
+        features = features.detach().cpu().numpy()
+    return [round(float(v), 3) for v in features]
 
 
 def probe(path: str, task: int, after: int, skill: str, steps: int, every: int) -> int:
