@@ -3,8 +3,8 @@
 # (PPO, HRL and HRL-masked 5e5 env steps; Abstract Subgoals SLAP's default shortcut data and budget), training
 # seed 0, test split. The committed entries (leaderboards/{obstacle_tower,cluttered_drawer,cleanup_table}/)
 # came from these commands, one run at a time or two side by side.
-# Per run on 2 CPU cores, beside one or two other jobs: ~1-1.7 h ppo, hrl and hrl_masked, ~1.8-2 h
-# abstract_subgoals (its shortcut data included); ~16 h for all twelve. Every method resumes a stopped run from
+# Per run on 2 CPU cores, beside one or two other jobs: ~1-1.7 h ppo, hrl and hrl_masked, ~1.4-2 h
+# abstract_subgoals (its shortcut data included); ~17 h for all twelve (the committed entries' wall clocks). Every method resumes a stopped run from
 # its checkpoint, and an entry that already exists is refused (git rm it first to replace it).
 # Usage: bash scripts/benchmark_baselines_3d.sh [OUT] [ENV ...]   (METHODS="ppo hrl" to pick methods)
 set -euo pipefail
