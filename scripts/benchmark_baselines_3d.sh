@@ -4,8 +4,9 @@
 # seed 0, test split. The committed entries (leaderboards/{obstacle_tower,cluttered_drawer,cleanup_table}/)
 # came from these commands, one run at a time or two side by side.
 # Per run on 2 CPU cores, beside one or two other jobs: ~1-1.7 h ppo, hrl and hrl_masked, ~1.4-2 h
-# abstract_subgoals (its shortcut data included); ~17 h for all twelve (the committed entries' wall clocks). Every method resumes a stopped run from
-# its checkpoint, and an entry that already exists is refused (git rm it first to replace it).
+# abstract_subgoals (its shortcut data included); ~17 h for all twelve (the committed entries' wall clocks).
+# Every method resumes a stopped run from its checkpoint, and an entry that already exists is refused (git rm
+# it first to replace it).
 # Usage: bash scripts/benchmark_baselines_3d.sh [OUT] [ENV ...]   (METHODS="ppo hrl" to pick methods)
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"

@@ -6,21 +6,22 @@
 Replays the first ``--after`` actions of one episode of a results file or leaderboard entry from the task's
 reset (seed + actions replay exactly on the CPU), then runs the skill of the named ground operator for at
 most ``--steps`` env steps. Prints JSON lines: the start state's joints, every ``--every`` steps the
-skill's phase, TCP and joints, and at the end whether the operator's target abstract state was reached
+robot's features (joints, TCP), and at the end whether the operator's target abstract state was reached
 and which atoms differ from it (exit code 0 only if it was). Works for every env of the harness.
 """
 
 from __future__ import annotations
 
 import argparse
-import base64
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
-from slap_bench.abstractions.skills import SkillController
+from slap_bench.baselines.hierarchy import run_skill
 from slap_bench.harness.envs import ENVS
+from slap_bench.harness.results import decode_actions
 
 
 def _robot(state) -> list[float]:
@@ -32,18 +33,17 @@ def _robot(state) -> list[float]:
 
 
 def probe(path: str, task: int, after: int, skill: str, steps: int, every: int) -> int:
-    record = json.load(open(path))
+    record = json.loads(Path(path).read_text())
     env_name = record["benchmark"]["env"]
     episodes = [e for run in record["runs"] for e in run["episodes"] if e["task_seed"] == task]
     if not episodes:
         seeds = sorted({e["task_seed"] for run in record["runs"] for e in run["episodes"]})
         sys.exit(f"task {task} is not in {path}; its task seeds: {seeds}")
-    episode = episodes[0]
     system = ENVS[env_name].system_factory()()
     ops = {str(o): o for o in system.ground_operators}
     if skill not in ops:
         sys.exit(f"no ground operator {skill!r} on {env_name}; for example: {sorted(ops)[:8]}")
-    actions = np.frombuffer(base64.b64decode(episode["actions_b64"]), dtype="<f4").reshape(episode["plan_length"], -1)
+    actions = decode_actions(episodes[0]["actions_b64"], int(system.action_space.shape[0]))
     if not 0 <= after <= len(actions):
         sys.exit(f"--after {after} is outside the episode's 0..{len(actions)} actions")
     env = system.make_env(1)
@@ -52,26 +52,27 @@ def probe(path: str, task: int, after: int, skill: str, steps: int, every: int) 
         env.step(a[None])
     state = system.perceive(env)
     op = ops[skill]
-    atoms = system.abstract(state)[0]
-    print(json.dumps({"start_robot": _robot(state), "applicable": bool(op.applicable(atoms))}))
-    if not op.applicable(atoms):
+    applicable = bool(op.applicable(system.abstract(state)[0]))
+    print(json.dumps({"start_robot": _robot(state), "applicable": applicable}))
+    if not applicable:
         return 1
-    target = op.apply(atoms)
-    controller = SkillController(system.skill(op.name), op)
-    controller.reset(state)
-    reached = False
-    for t in range(1, steps + 1):
-        env.step(np.asarray(controller.act(state), dtype=np.float32)[None])
-        state = system.perceive(env)
-        if t % every == 0:
-            print(json.dumps({"step": t, "phase": getattr(controller.skill, "phase", None), "robot": _robot(state)}))
-        reached = set(system.abstract(state)[0]) == set(target)
-        if reached:
-            break
-    now = set(system.abstract(state)[0])
-    print(json.dumps({"steps": t, "reached": reached, "missing": sorted(map(str, set(target) - now)),
-                      "extra": sorted(map(str, now - set(target)))}))
-    return 0 if reached else 1
+    taken = 0
+
+    def step(action: np.ndarray, label: str):  # what hrl's skills step through, plus a trace
+        nonlocal taken
+        env.step(np.asarray(action, dtype=np.float32)[None])
+        taken += 1
+        now = system.perceive(env)
+        if taken % every == 0:
+            print(json.dumps({"step": taken, "robot": _robot(now)}))
+        return now, False, False
+
+    target = set(op.apply(system.abstract(state)[0]))
+    outcome = run_skill(system, op, state, step, steps)  # ends on exactly the target abstract state, as in hrl
+    now = set(system.abstract(outcome.state)[0])
+    print(json.dumps({"steps": outcome.steps, "reached": outcome.reached, "missing": sorted(map(str, target - now)),
+                      "extra": sorted(map(str, now - target))}))
+    return 0 if outcome.reached else 1
 
 
 def main() -> None:
