@@ -231,6 +231,14 @@ def test_render_shows_slap_relative_to_pure_planning(tmp_path: Path) -> None:
     assert lines[1].startswith("| [Pure Planning](obstacle2d/pp.json)") and "| reference |" in lines[1]
     assert "2 (unranked, < 5)" in lines[2]  # unranked rows come after the ranked ones of their track
     assert (root / "obstacle2d" / "plots" / "test_shortcut_funnel.png").is_file()
+    overview = [line for line in (root / "README.md").read_text().splitlines() if line.startswith("|")][:4]
+    assert overview == [  # methods in the harness's order; a method's submissions in one cell
+        "| method | Obstacle 2D |",
+        "|---|---|",
+        "| SLAP | [100 % · 30.0](obstacle2d/slap.json) (default, 5 seeds)"
+        "<br>[100 % · 10.0](obstacle2d/slap-few.json) (default, 2 seeds) |",
+        "| Pure Planning | [100 % · 40.0](obstacle2d/pp.json) (default) |",
+    ]
     with_cert = with_certificate(
         _load(root / "obstacle2d" / "pp.json"), certify(_load(root / "obstacle2d" / "pp.json"), 1)
     )

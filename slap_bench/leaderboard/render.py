@@ -15,6 +15,7 @@ from typing import Any
 from slap_bench.io import atomic_write_bytes
 from slap_bench.leaderboard.registry import (
     BENCHMARK_ENVS,
+    METHOD_CARDS,
     MIN_SEEDS_TO_RANK,
     REFERENCE_METHOD,
     TRACKS,
@@ -25,6 +26,8 @@ from slap_bench.leaderboard.stats import summarize
 from slap_bench.leaderboard.validate import Report, validate_file
 
 PLOT_DIR = "plots"
+#: the split of the at-a-glance table (every env has one)
+OVERVIEW_SPLIT = "test"
 
 
 @dataclass
@@ -182,6 +185,43 @@ HEADER = [
 ]
 
 
+def _overview_cell(row: Row, readme_dir: Path) -> str:
+    s, m = row.stats, row.sub.method
+    seeds = f", {s['seeds']} seed{'s' if s['seeds'] != 1 else ''}" if s["seeds"] else ""
+    link = row.path.relative_to(readme_dir).as_posix()
+    return f"[{s['success_rate']['pooled'] * 100:.0f} % · {_num(s['plan_length']['mean'])}]({link}) ({m.preset}{seeds})"
+
+
+def render_overview(root: Path, tables: dict[str, dict[str, list[Row]]]) -> list[str]:
+    """One row per method, one column per env: success and mean plan length of each `test` submission."""
+    envs = [env for env in BENCHMARK_ENVS if OVERVIEW_SPLIT in tables.get(env, {})]
+    if not envs:
+        return []
+    cells: dict[str, dict[str, list[str]]] = {}
+    names: dict[str, str] = {}
+    for env in envs:
+        # by preset, then in the section's order (ranked before unranked, ...)
+        for row in sorted(tables[env][OVERVIEW_SPLIT], key=lambda r: r.sub.method.preset):
+            m = row.sub.method
+            names.setdefault(m.name, m.display_name or m.name)
+            cells.setdefault(m.name, {}).setdefault(env, []).append(_overview_cell(row, root))
+    known = [name for name in METHOD_CARDS if name in cells]
+    order = known + sorted(set(cells) - set(known))
+    out = [
+        f"## At a glance: split `{OVERVIEW_SPLIT}`\n",
+        "Success and plan length (env steps, mean over training seeds; a failure counts the step limit) of "
+        f"every valid `{OVERVIEW_SPLIT}` submission, one per line with its preset and number of training "
+        "seeds (–: none). Confidence intervals, tracks and the other splits are in the sections below.\n",
+        "| method | " + " | ".join(BENCHMARK_ENVS[env].display_name for env in envs) + " |",
+        "|---|" + "|".join("---" for _ in envs) + "|",
+    ]
+    for name in order:
+        row_cells = ["<br>".join(cells[name].get(env, [])) or "–" for env in envs]
+        out.append(f"| {names[name]} | " + " | ".join(row_cells) + " |")
+    out.append("")
+    return out
+
+
 def render_markdown(
     root: Path,
     tables: dict[str, dict[str, list[Row]]],
@@ -192,6 +232,7 @@ def render_markdown(
     out = [INTRO]
     if not tables:
         out.append("_No valid submissions yet._\n")
+    out.extend(render_overview(root, tables))
     for env, splits in sorted(tables.items()):
         out.append(f"## {BENCHMARK_ENVS[env].display_name} (`{env}`)\n")
         for split, rows in splits.items():
