@@ -444,7 +444,7 @@ def test_library_loads_a_tool_plane_policy(cleanup: CleanupTableSystem, wiper_he
 
 
 def test_sweep_exploration_probe() -> None:
-    """``scripts/probe_sweep_exploration.py`` (the README's evidence that random rollouts do not find the full
+    """``scripts/probe_sweep_exploration.py`` (docs/results.md's evidence that random rollouts do not find the full
     sweep): one JSON line per noise kind whose histogram counts every rollout; bad noise kinds and tasks
     outside the train split fail with the valid choices."""
     import json

@@ -271,7 +271,7 @@ def test_episode_log_rejects_a_corrupt_line(tmp_path: Path) -> None:
 
 
 def test_planning_profile_matches_the_harness_and_applies_overrides(smoke_run: Path, tmp_path: Path) -> None:
-    """``scripts/profile_planning.py`` (the README's planning-cost figures) plans as the harness does: same plan
+    """``scripts/profile_planning.py`` (the figures of docs/planning.md) plans as the harness does: same plan
     lengths and planning env steps as the recorded SLAP episodes, every simulated step counted once, and a
     shortcut step limit caps every shortcut simulation; ``--graph-only`` counts the same graphs' edges without
     simulating. Bad values exit 2 naming them."""
