@@ -35,6 +35,24 @@ def test_committed_schema_is_the_generated_one() -> None:
     )
 
 
+def test_committed_leaderboard_readme_is_the_rendered_one() -> None:
+    """``leaderboards/README.md`` shows every committed submission, all valid (plot links aside: rendering the
+    plots is slow, and their names do not depend on the numbers)."""
+    from slap_bench.leaderboard.render import collect, render_markdown
+
+    root = ROOT / "leaderboards"
+    tables, rejected, notes = collect(root)
+    assert [r.file for r in rejected] == []
+    fresh = render_markdown(root, tables, rejected, notes, {})
+
+    def text(markdown: str) -> str:
+        return "\n".join(line for line in markdown.splitlines() if not line.startswith("![")).rstrip()
+
+    assert text((root / "README.md").read_text()) == text(fresh), (
+        "re-render it: python -m slap_bench.leaderboard render"
+    )
+
+
 def test_schema_command_prints_it() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "slap_bench.leaderboard", "schema"],
