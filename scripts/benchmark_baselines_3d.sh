@@ -7,15 +7,17 @@
 # abstract_subgoals (its shortcut data included); ~17 h for all twelve (the committed entries' wall clocks).
 # Every method resumes a stopped run from its checkpoint, and an entry that already exists is refused (git rm
 # it first to replace it).
-# Usage: bash scripts/benchmark_baselines_3d.sh [OUT] [ENV ...]   (METHODS="ppo hrl" to pick methods)
+# Cleanup's HRL-masked entry holds seeds 0 and 1: METHODS=hrl_masked SEEDS="0 1" ... cleanup_table (~1.4 h per seed).
+# Usage: bash scripts/benchmark_baselines_3d.sh [OUT] [ENV ...]   (METHODS="ppo hrl" picks methods, SEEDS="0 1" seeds)
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
 shift $(( $# > 0 ? 1 : 0 ))
 envs=("$@"); [ ${#envs[@]} -eq 0 ] && envs=(obstacle_tower cluttered_drawer cleanup_table)
 read -r -a methods <<< "${METHODS:-ppo hrl hrl_masked abstract_subgoals}"
+read -r -a seeds <<< "${SEEDS:-0}"
 for env in "${envs[@]}"; do
   for method in "${methods[@]}"; do
-    $py -m slap_bench.run --method "$method" --env "$env" --preset default --seed 0 --out "$out"
+    $py -m slap_bench.run --method "$method" --env "$env" --preset default --seed "${seeds[@]}" --out "$out"
     bash scripts/certify_results.sh "$out" "$env" default "$method"
   done
 done
