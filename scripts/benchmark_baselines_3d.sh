@@ -7,7 +7,9 @@
 # abstract_subgoals (its shortcut data included); ~17 h for all twelve (the committed entries' wall clocks).
 # Every method resumes a stopped run from its checkpoint, and an entry that already exists is refused (git rm
 # it first to replace it).
-# Cleanup's HRL-masked entry holds seeds 0 and 1: METHODS=hrl_masked SEEDS="0 1" ... cleanup_table (~1.4 h per seed).
+# Cleanup's HRL-masked and Abstract Subgoals entries hold seeds 0 and 1: METHODS="hrl_masked abstract_subgoals"
+# SEEDS="0 1" ... cleanup_table (~1.4-1.7 h per seed and method); SAC+HER (2e5 env steps, ~45 min):
+# METHODS=sac_her ... obstacle_tower.
 # Usage: bash scripts/benchmark_baselines_3d.sh [OUT] [ENV ...]   (METHODS="ppo hrl" picks methods, SEEDS="0 1" seeds)
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
