@@ -211,7 +211,8 @@ def render_overview(root: Path, tables: dict[str, dict[str, list[Row]]]) -> list
         f"## At a glance: split `{OVERVIEW_SPLIT}`\n",
         "Success and plan length (env steps, mean over training seeds; a failure counts the step limit) of "
         f"every valid `{OVERVIEW_SPLIT}` submission, one per line with its preset and number of training "
-        "seeds (–: none). Confidence intervals, tracks and the other splits are in the sections below.\n",
+        "seeds; – marks an env with none. Confidence intervals, tracks and the other splits are in the sections "
+        "below.\n",
         "| method | " + " | ".join(BENCHMARK_ENVS[env].display_name for env in envs) + " |",
         "|---|" + "|".join("---" for _ in envs) + "|",
     ]
