@@ -237,13 +237,18 @@ def evaluate_episodes(
     return episodes
 
 
-def replay_actions(system: System, task_seed: int, actions: np.ndarray) -> tuple[bool, int]:
-    """Replay recorded env actions from the task's reset: (success at the end, steps replayed)."""
+def replayed_env(system: System, task_seed: int, actions: np.ndarray) -> Any:
+    """A one-env env reset to the task and stepped through recorded env actions ``(T, act_dim)``."""
     env = system.make_env(1)
     system.reset(env, task_seed)
     for a in actions:
         env.step(np.asarray(a, dtype=np.float32)[None])
-    return env_success(env), len(actions)
+    return env
+
+
+def replay_actions(system: System, task_seed: int, actions: np.ndarray) -> tuple[bool, int]:
+    """Replay recorded env actions from the task's reset: (success at the end, steps replayed)."""
+    return env_success(replayed_env(system, task_seed, actions)), len(actions)
 
 
 # ---- configs, fingerprints and the model store ------------------------------------------------------

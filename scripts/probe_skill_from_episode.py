@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from slap_bench.baselines.common import replayed_env
 from slap_bench.baselines.hierarchy import run_skill
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.results import decode_actions
@@ -46,10 +47,7 @@ def probe(path: str, task: int, after: int, skill: str, steps: int, every: int) 
     actions = decode_actions(episodes[0]["actions_b64"], int(system.action_space.shape[0]))
     if not 0 <= after <= len(actions):
         sys.exit(f"--after {after} is outside the episode's 0..{len(actions)} actions")
-    env = system.make_env(1)
-    system.reset(env, task)
-    for a in actions[:after]:
-        env.step(a[None])
+    env = replayed_env(system, task, actions[:after])
     state = system.perceive(env)
     op = ops[skill]
     applicable = bool(op.applicable(system.abstract(state)[0]))
