@@ -1,0 +1,72 @@
+"""How close a goal-conditioned baseline's test episodes came to their goal.
+
+    python scripts/probe_goal_distance.py leaderboards/obstacle_tower/sac_her-default-test.json
+
+Replays every episode of a results file or leaderboard entry from its task's reset (seed + actions replay
+exactly on the CPU) and measures, after every step, the distance of the goal features from their desired
+values: the SAC+HER goal that each run recorded in its training report (``runs[i].train.goal``). Prints
+one JSON line per episode (the distance at the reset, its minimum over the episode and the step of it, the
+distance at the end, and how far the goal features ever moved from their values at the reset) and a last
+line with the minimum distance over all episodes, against the success radius.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from slap_bench.baselines.sac_her import GoalSpec
+from slap_bench.harness.envs import ENVS
+from slap_bench.harness.results import decode_actions
+
+
+def achieved_goals(system, goal: GoalSpec, task_seed: int, actions: np.ndarray) -> np.ndarray:
+    """The goal features at the reset and after each action, float ``(T + 1, G)``."""
+    env = system.make_env(1)
+    system.reset(env, task_seed)
+    out = [goal.achieved(system.perceive(env))]
+    for a in actions:
+        env.step(np.asarray(a, dtype=np.float32)[None])
+        out.append(goal.achieved(system.perceive(env)))
+    return np.asarray(out, np.float64)
+
+
+def probe(path: str) -> int:
+    record = json.loads(Path(path).read_text())
+    env_name = record["benchmark"]["env"]
+    system = ENVS[env_name].system_factory()()
+    act_dim = int(system.action_space.shape[0])
+    best = np.inf
+    for run in record["runs"]:
+        goal_record = (run.get("train") or {}).get("goal")
+        if goal_record is None:
+            sys.exit(f"{path}: run of training seed {run['train_seed']} records no goal (train.goal); "
+                     "only goal-conditioned baselines (sac_her) record one")
+        goal = GoalSpec.from_record(goal_record)
+        for episode in run["episodes"]:
+            achieved = achieved_goals(system, goal, episode["task_seed"],
+                                      decode_actions(episode["actions_b64"], act_dim))
+            d = np.linalg.norm(achieved - np.asarray(goal.desired), axis=1)
+            moved = np.linalg.norm(achieved - achieved[0], axis=1).max()  # did the policy touch the objects?
+            best = min(best, float(d.min()))
+            print(json.dumps({"train_seed": run["train_seed"], "task_seed": episode["task_seed"],
+                              "success": episode["success"], "start": round(float(d[0]), 4),
+                              "min": round(float(d.min()), 4), "min_step": int(d.argmin()),
+                              "end": round(float(d[-1]), 4),
+                              "max_moved": round(float(moved), 4)}), flush=True)
+    print(json.dumps({"min_over_episodes": round(best, 4), "tolerance": goal.tolerance}))
+    return 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("results", help="a results file or leaderboard entry of a sac_her run")
+    return probe(parser.parse_args().results)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
