@@ -15,7 +15,7 @@ import io
 import json
 import random
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -237,12 +237,20 @@ def evaluate_episodes(
     return episodes
 
 
-def replayed_env(system: System, task_seed: int, actions: np.ndarray) -> Any:
-    """A one-env env reset to the task and stepped through recorded env actions ``(T, act_dim)``."""
+def replay_steps(system: System, task_seed: int, actions: np.ndarray) -> Iterator[Any]:
+    """Replay recorded env actions ``(T, act_dim)`` from the task's reset in a one-env env: yields the env
+    after the reset and after each action (``T + 1`` times, the same env object)."""
     env = system.make_env(1)
     system.reset(env, task_seed)
+    yield env
     for a in actions:
         env.step(np.asarray(a, dtype=np.float32)[None])
+        yield env
+
+
+def replayed_env(system: System, task_seed: int, actions: np.ndarray) -> Any:
+    """A one-env env reset to the task and stepped through recorded env actions ``(T, act_dim)``."""
+    *_, env = replay_steps(system, task_seed, actions)
     return env
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from slap_bench.baselines.common import replay_steps
 from slap_bench.baselines.sac_her import GoalSpec
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.results import decode_actions
@@ -26,13 +27,8 @@ from slap_bench.harness.results import decode_actions
 
 def achieved_goals(system, goal: GoalSpec, task_seed: int, actions: np.ndarray) -> np.ndarray:
     """The goal features at the reset and after each action, float ``(T + 1, G)``."""
-    env = system.make_env(1)
-    system.reset(env, task_seed)
-    out = [goal.achieved(system.perceive(env))]
-    for a in actions:
-        env.step(np.asarray(a, dtype=np.float32)[None])
-        out.append(goal.achieved(system.perceive(env)))
-    return np.asarray(out, np.float64)
+    return np.asarray([goal.achieved(system.perceive(env)) for env in replay_steps(system, task_seed, actions)],
+                      np.float64)
 
 
 def probe(path: str) -> int:
