@@ -19,21 +19,29 @@ from pathlib import Path
 
 import numpy as np
 
+from slap_bench.abstractions.system import System
 from slap_bench.baselines.common import replay_steps
 from slap_bench.baselines.sac_her import GoalSpec
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.results import decode_actions
 
 
-def achieved_goals(system, goal: GoalSpec, task_seed: int, actions: np.ndarray) -> np.ndarray:
+def achieved_goals(system: System, goal: GoalSpec, task_seed: int, actions: np.ndarray) -> np.ndarray:
     """The goal features at the reset and after each action, float ``(T + 1, G)``."""
     return np.asarray([goal.achieved(system.perceive(env)) for env in replay_steps(system, task_seed, actions)],
                       np.float64)
 
 
 def probe(path: str) -> int:
-    record = json.loads(Path(path).read_text())
-    env_name = record["benchmark"]["env"]
+    try:
+        record = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as err:
+        sys.exit(f"cannot read results file {path!r}: {err}")
+    env_name = record.get("benchmark", {}).get("env")
+    if env_name not in ENVS:
+        sys.exit(f"{path}: unknown env {env_name!r}; valid: {', '.join(sorted(ENVS))}")
+    if not record.get("runs"):
+        sys.exit(f"{path}: no runs to replay")
     system = ENVS[env_name].system_factory()()
     act_dim = int(system.action_space.shape[0])
     best = np.inf

@@ -36,3 +36,12 @@ def test_the_distances_follow_the_replayed_episodes() -> None:
 def test_an_entry_without_a_goal_is_refused() -> None:
     done = _probe(BOARD / "pure_planning-default-test.json")
     assert done.returncode != 0 and "records no goal" in done.stderr and "sac_her" in done.stderr
+
+
+def test_bad_input_names_the_problem(tmp_path: Path) -> None:
+    missing = _probe(tmp_path / "nope.json")
+    assert missing.returncode != 0 and "cannot read results file" in missing.stderr
+    unknown = tmp_path / "unknown.json"
+    unknown.write_text(json.dumps({"benchmark": {"env": "moon"}, "runs": []}))
+    done = _probe(unknown)
+    assert done.returncode != 0 and "unknown env 'moon'" in done.stderr and "obstacle2d" in done.stderr
