@@ -9,8 +9,7 @@
 # it first to replace it).
 # Cleanup's HRL-masked and Abstract Subgoals entries hold seeds 0 and 1: METHODS="hrl_masked abstract_subgoals"
 # SEEDS="0 1" ... cleanup_table (~1.4-1.7 h per seed and method); SAC+HER's (2e5 env steps, ~45 min with two
-# runs side by side, ~75 min with three) seeds 0 and 1 on the Tower and the Drawer, seed 0 on Cleanup:
-# METHODS=sac_her SEEDS="0 1" ... obstacle_tower cluttered_drawer, METHODS=sac_her ... cleanup_table.
+# runs side by side, ~75 min with three) seeds 0 and 1 on all three: METHODS=sac_her SEEDS="0 1".
 # Usage: bash scripts/benchmark_baselines_3d.sh [OUT] [ENV ...]   (METHODS="ppo hrl" picks methods, SEEDS="0 1" seeds)
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"

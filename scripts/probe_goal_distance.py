@@ -7,7 +7,8 @@ exactly on the CPU) and measures, after every step, the distance of the goal fea
 values: the SAC+HER goal that each run recorded in its training report (``runs[i].train.goal``). Prints
 one JSON line per episode (the distance at the reset, its minimum over the episode and the step of it, the
 distance at the end, and how far the goal features ever moved from their values at the reset) and a last
-line with the minimum distance over all episodes, against the success radius.
+line with the minimum distance over all episodes, against the success radius. ``--zero-actions`` replays as
+many zero actions instead, a control for how far the objects drift on their own.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ def achieved_goals(system: System, goal: GoalSpec, task_seed: int, actions: np.n
                       np.float64)
 
 
-def probe(path: str) -> int:
+def probe(path: str, zero_actions: bool = False) -> int:
     try:
         record = json.loads(Path(path).read_text())
     except (OSError, ValueError) as err:
@@ -52,8 +53,10 @@ def probe(path: str) -> int:
                      "only goal-conditioned baselines (sac_her) record one")
         goal = GoalSpec.from_record(goal_record)
         for episode in run["episodes"]:
-            achieved = achieved_goals(system, goal, episode["task_seed"],
-                                      decode_actions(episode["actions_b64"], act_dim))
+            actions = decode_actions(episode["actions_b64"], act_dim)
+            if zero_actions:
+                actions = np.zeros_like(actions)
+            achieved = achieved_goals(system, goal, episode["task_seed"], actions)
             d = np.linalg.norm(achieved - np.asarray(goal.desired), axis=1)
             moved = np.linalg.norm(achieved - achieved[0], axis=1).max()  # did the policy touch the objects?
             best = min(best, float(d.min()))
@@ -69,7 +72,10 @@ def probe(path: str) -> int:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("results", help="a results file or leaderboard entry of a sac_her run")
-    return probe(parser.parse_args().results)
+    parser.add_argument("--zero-actions", action="store_true",
+                        help="replay zero actions of the same lengths instead of the recorded ones (a control)")
+    args = parser.parse_args()
+    return probe(args.results, args.zero_actions)
 
 
 if __name__ == "__main__":

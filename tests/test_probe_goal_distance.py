@@ -12,8 +12,9 @@ SCRIPT = ROOT / "scripts" / "probe_goal_distance.py"
 BOARD = ROOT / "leaderboards" / "obstacle2d"
 
 
-def _probe(entry: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(SCRIPT), str(entry)], capture_output=True, text=True, timeout=300)
+def _probe(entry: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(SCRIPT), str(entry), *args], capture_output=True, text=True,
+                          timeout=300)
 
 
 def test_the_distances_follow_the_replayed_episodes() -> None:
@@ -31,6 +32,14 @@ def test_the_distances_follow_the_replayed_episodes() -> None:
     assert len(successes) == 10
     assert all(x["end"] <= 0.01 < x["start"] and x["max_moved"] > 0.2 for x in successes)
     assert total == {"min_over_episodes": min(x["min"] for x in lines), "tolerance": 0.01}
+
+
+def test_zero_actions_leave_the_objects_where_they_are() -> None:
+    done = _probe(BOARD / "sac_her-default-test.json", "--zero-actions")
+    assert done.returncode == 0, done.stderr
+    *lines, total = [json.loads(line) for line in done.stdout.splitlines()]
+    assert len(lines) == 50 and all(x["max_moved"] == 0 and x["min"] == x["start"] == x["end"] for x in lines)
+    assert total["min_over_episodes"] > 0.01
 
 
 def test_an_entry_without_a_goal_is_refused() -> None:
