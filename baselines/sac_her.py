@@ -120,10 +120,14 @@ def derive_goal_spec(system: System, task_seed: int, planner_config: Any, tolera
     return GoalSpec(features, tuple(float(v) for v in spec.achieved(system.perceive(env))), tolerance, reference)
 
 
+def goal_distance(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    """``||achieved - desired||`` (float64) of one goal or of a batch ``(n, G)`` -> ``(n,)``."""
+    return np.linalg.norm(np.asarray(achieved, np.float64) - np.asarray(desired, np.float64), axis=-1)
+
+
 def goal_reward(achieved: np.ndarray, desired: np.ndarray, tolerance: float) -> np.ndarray:
     """0 where ``||achieved - desired|| <= tolerance``, else −1; works on one goal or a batch ``(n, G)``."""
-    distance = np.linalg.norm(np.asarray(achieved, np.float64) - np.asarray(desired, np.float64), axis=-1)
-    return -(distance > tolerance).astype(np.float32)
+    return -(goal_distance(achieved, desired) > tolerance).astype(np.float32)
 
 
 class HerTaskEnv(TaskEnv):

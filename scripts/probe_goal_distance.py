@@ -22,7 +22,7 @@ import numpy as np
 
 from slap_bench.abstractions.system import System
 from slap_bench.baselines.common import replay_steps
-from slap_bench.baselines.sac_her import GoalSpec
+from slap_bench.baselines.sac_her import GoalSpec, goal_distance
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.results import decode_actions
 
@@ -57,8 +57,8 @@ def probe(path: str, zero_actions: bool = False) -> int:
             if zero_actions:
                 actions = np.zeros_like(actions)
             achieved = achieved_goals(system, goal, episode["task_seed"], actions)
-            d = np.linalg.norm(achieved - np.asarray(goal.desired), axis=1)
-            moved = np.linalg.norm(achieved - achieved[0], axis=1).max()  # did the policy touch the objects?
+            d = goal_distance(achieved, goal.desired)
+            moved = goal_distance(achieved, achieved[0]).max()  # did the policy touch the objects at all?
             best = min(best, float(d.min()))
             print(json.dumps({"train_seed": run["train_seed"], "task_seed": episode["task_seed"],
                               "success": episode["success"], "start": round(float(d[0]), 4),
