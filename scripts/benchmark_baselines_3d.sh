@@ -10,6 +10,10 @@
 # Cleanup's HRL-masked and Abstract Subgoals entries hold seeds 0 and 1: METHODS="hrl_masked abstract_subgoals"
 # SEEDS="0 1" ... cleanup_table (~1.4-1.7 h per seed and method); SAC+HER's (2e5 env steps, ~45 min with two
 # runs side by side, ~75 min with three) seeds 0 and 1 on all three: METHODS=sac_her SEEDS="0 1".
+# Abstract HER's (SLAP's default shortcut data, 50k SAC env steps per shortcut, at most 3e5): METHODS=abstract_her
+# with the OUT of the Abstract Subgoals run, whose shortcut data it then loads instead of making it again (~35 min
+# of collection and pruning saved); Cleanup seeds 0 and 1 (SEEDS="0 1", ~35 and ~25 min of training), the Drawer's
+# seed 0 (~90 min), each beside one other run.
 # Usage: bash scripts/benchmark_baselines_3d.sh [OUT] [ENV ...]   (METHODS="ppo hrl" picks methods, SEEDS="0 1" seeds)
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
