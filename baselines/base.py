@@ -7,9 +7,10 @@ from abc import abstractmethod
 from pathlib import Path
 from typing import Any
 
-from slap_bench.baselines.common import ModelStore, TrainingCheckpoint, fingerprint, plain
+from slap_bench.baselines.common import ModelStore, TrainingCheckpoint, fingerprint
 from slap_bench.harness.method import Method, RunContext
 from slap_bench.harness.presets import Preset
+from slap_bench.io import plain
 from slap_bench.planning.planner import Episode
 
 

@@ -16,7 +16,7 @@ import json
 import random
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +27,14 @@ import torch
 from slap_bench.abstractions.structs import Object, ObjectCentricState, to_numpy
 from slap_bench.abstractions.system import SlapEnv, System
 from slap_bench.harness.video import VideoRecorder
-from slap_bench.io import CorruptFileError, atomic_write_bytes, atomic_write_json, sha256_bytes, sha256_file
+from slap_bench.io import (
+    CorruptFileError,
+    atomic_write_bytes,
+    atomic_write_json,
+    plain,
+    sha256_bytes,
+    sha256_file,
+)
 from slap_bench.planning.planner import Episode, Segment
 from slap_bench.shortcuts.mdp import scale_action
 
@@ -260,23 +267,6 @@ def replay_actions(system: System, task_seed: int, actions: np.ndarray) -> tuple
 
 
 # ---- configs, fingerprints and the model store ------------------------------------------------------
-# Marks a config field added after results were published: left out of records and fingerprints while it
-# has its default, so earlier models and results files stay valid (as SlapConfig.data_fingerprint does).
-OMIT_IF_DEFAULT = {"omit_if_default": True}
-
-
-def plain(obj: Any) -> Any:
-    """JSON-ready copy of a (nested) dataclass config."""
-    if is_dataclass(obj) and not isinstance(obj, type):
-        skip = {f.name for f in fields(obj) if f.metadata.get("omit_if_default") and getattr(obj, f.name) == f.default}
-        return {f.name: plain(getattr(obj, f.name)) for f in fields(obj) if f.name not in skip}
-    if isinstance(obj, dict):
-        return {str(k): plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [plain(v) for v in obj]
-    return obj
-
-
 def fingerprint(**parts: Any) -> str:
     return hashlib.sha1(json.dumps(plain(parts), sort_keys=True, default=str).encode()).hexdigest()[:16]
 

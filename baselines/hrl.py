@@ -35,7 +35,6 @@ from slap_bench.abstractions.structs import ObjectCentricState
 from slap_bench.baselines import sb3_utils
 from slap_bench.baselines.base import BaselineMethod
 from slap_bench.baselines.common import (
-    OMIT_IF_DEFAULT,
     CurveLogger,
     EpisodeRunner,
     LoopCheckpoint,
@@ -65,6 +64,7 @@ from slap_bench.baselines.torch_ppo import (
     mlp,
 )
 from slap_bench.harness.method import RunContext
+from slap_bench.io import OMIT_IF_DEFAULT
 from slap_bench.planning.planner import Episode
 from slap_bench.shortcuts.mdp import scale_action
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from slap_bench.baselines.common import plain
 from slap_bench.harness.presets import PRESETS, Preset
+from slap_bench.io import plain
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from slap_bench.baselines.common import OMIT_IF_DEFAULT, CurveLogger, SaveSchedule, TrainingCheckpoint
+from slap_bench.baselines.common import CurveLogger, SaveSchedule, TrainingCheckpoint
 from slap_bench.baselines.vec_env import check_vec_env
+from slap_bench.io import OMIT_IF_DEFAULT
 from slap_bench.shortcuts.mdp import gaussian_mean_std
 
 

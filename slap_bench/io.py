@@ -1,4 +1,5 @@
-"""Small file helpers: atomic writes and hashes, so an interrupted run never leaves a half file."""
+"""Small file helpers: atomic writes and hashes, so an interrupted run never leaves a half file; and the
+plain-data form of configs that records and fingerprints are made from."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import hashlib
 import json
 import os
 import tempfile
+from dataclasses import fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -61,3 +63,20 @@ def sha256_bytes(data: bytes) -> str:
 
 class CorruptFileError(ValueError):
     """A file on disk is unreadable or does not match its recorded hash."""
+
+
+# Marks a config field added after results were published: left out of records and fingerprints while it
+# has its default, so earlier models and results files stay valid (as SlapConfig.data_fingerprint does).
+OMIT_IF_DEFAULT = {"omit_if_default": True}
+
+
+def plain(obj: Any) -> Any:
+    """JSON-ready copy of a (nested) dataclass config."""
+    if is_dataclass(obj) and not isinstance(obj, type):
+        skip = {f.name for f in fields(obj) if f.metadata.get("omit_if_default") and getattr(obj, f.name) == f.default}
+        return {f.name: plain(getattr(obj, f.name)) for f in fields(obj) if f.name not in skip}
+    if isinstance(obj, dict):
+        return {str(k): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    return obj

@@ -37,7 +37,7 @@ from slap_bench.harness.results import (
     run_record,
 )
 from slap_bench.harness.splits import get_split
-from slap_bench.io import CorruptFileError, atomic_write_json
+from slap_bench.io import CorruptFileError, atomic_write_json, plain
 
 EXIT_BAD_INPUT = 2
 
@@ -217,11 +217,9 @@ def _presets(method: Any, env: str) -> dict[str, Any]:
 
 
 def _config(preset: Any) -> dict[str, Any]:
-    from dataclasses import asdict
-
     if hasattr(preset, "record"):  # a baseline preset records its own config
         return preset.record()
-    return {"num_train_tasks": preset.num_train_tasks, **asdict(preset.slap)}
+    return {"num_train_tasks": preset.num_train_tasks, **plain(preset.slap)}
 
 
 def _print_table(summaries: dict[str, dict[str, Any]], per_task: dict[str, dict[int, list[int]]]) -> None:

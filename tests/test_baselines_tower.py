@@ -93,8 +93,9 @@ def test_presets_are_derived_for_every_env_with_slap_presets() -> None:
 
 
 def test_noops_keep_the_grip_and_obstacle2d_configs_are_unchanged(system) -> None:
-    from slap_bench.baselines.common import hold_action, plain
+    from slap_bench.baselines.common import hold_action
     from slap_bench.baselines.presets import baseline_presets
+    from slap_bench.io import plain
 
     env = system.make_env(1)
     system.reset(env, 10000)

@@ -13,6 +13,7 @@ from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
 from slap_bench.planning.search import (
     EdgeOutcome,
     Plan,
+    SimulationMemo,
     cost_to_go,
     explore_paths,
     shortest_plan,
@@ -348,6 +349,81 @@ def test_a_shortcut_that_cuts_off_a_node_is_searched_around_before_the_options_a
     assert plan is not None and [e.label for e in plan.edges] == ["a", "t"] and plan.cost == 6
 
 
+def cut_off_options_graph() -> tuple[PlanningGraph, Sim]:
+    """0 -a-> 1 -b-> 2 -c-> 3 (goal), 5 steps each, and a shortcut s: 0 -> 2 in 1 step that leaves a block
+    pushed, from where c takes 20. With one expansion per node s reaches node 2 first and the options'
+    arrival there is dead: the plan is s, c (21 steps) although the options alone take 15."""
+    g = make_graph(4, [(0, 1, "a"), (1, 2, "b"), (2, 3, "c")], {3})
+    g.add_edge(Edge(0, 2, "s", lambda: None, is_shortcut=True))
+
+    def simulate(edge, state, path, budget=None):
+        cost = 20 if (edge.label, state) == ("c", "pushed") else {"a": 5, "b": 5, "c": 5, "s": 1}[edge.label]
+        if budget is not None and cost > budget:
+            return None
+        return EdgeOutcome(cost, "pushed" if edge.label == "s" else state)
+
+    return g, simulate
+
+
+def test_cost_bound_returns_only_a_cheaper_plan():
+    g, simulate = cut_off_options_graph()
+    options = g.without_shortcuts()
+    assert shortest_plan(options, 0, "ok", simulate, cost_bound=16).cost == 15
+    budgets: list = []
+
+    def budgeted(edge, state, path, budget=None):
+        budgets.append((edge.label, budget))
+        return simulate(edge, state, path, budget)
+
+    assert shortest_plan(options, 0, "ok", budgeted, cost_bound=15) is None
+    assert budgets == [("a", 14), ("b", 9), ("c", 4)]  # each edge gets the steps that could still beat 15
+    assert shortest_plan(make_graph(1, [], {0}), 0, "ok", simulate, cost_bound=0) is None
+
+
+def test_compare_options_keeps_the_options_plan_only_when_it_is_shorter():
+    g, simulate = cut_off_options_graph()
+    capped = shortest_plan_or_options(g, 0, "ok", simulate, max_expansions_per_node=1)
+    assert [e.label for e in capped.edges] == ["s", "c"] and capped.cost == 21
+    plan = shortest_plan_or_options(g, 0, "ok", simulate, max_expansions_per_node=1, compare_options=True)
+    assert [e.label for e in plan.edges] == ["a", "b", "c"] and plan.cost == 15
+    assert plan.simulations == capped.simulations + 3 and plan.expansions == capped.expansions + 3
+    by_label = {e.label: e for e in g.edges}
+    assert plan.edge_costs[id(by_label["s"])] == 1 and plan.edge_costs[id(by_label["c"])] == 5  # both tables
+    # without a cap the search is exact: the comparison changes nothing
+    assert shortest_plan_or_options(g, 0, "ok", simulate, compare_options=True).cost == 15
+    # a tie keeps the plan with the shortcut
+    g.add_edge(Edge(0, 3, "t", lambda: None, is_shortcut=True))
+    tied = {"t": 15}
+
+    def with_t(edge, state, path, budget=None):
+        if edge.label in tied:
+            return None if budget is not None and tied[edge.label] > budget else EdgeOutcome(15, state)
+        return simulate(edge, state, path, budget)
+
+    plan = shortest_plan_or_options(g, 0, "ok", with_t, max_expansions_per_node=1, compare_options=True)
+    assert [e.label for e in plan.edges] == ["t"]
+
+
+def test_simulation_memo_answers_the_runs_it_decides():
+    g, simulate = cut_off_options_graph()
+    calls: list = []
+    memo = SimulationMemo(recording(simulate, calls), key=str)
+    a = g.edges[0]
+    assert memo(a, "ok", (0,), None).cost == 5
+    assert memo(a, "ok", (0,), 7).cost == 5 and memo(a, "ok", (0,), 4) is None  # 5 steps: a success iff budget >= 5
+    assert memo(a, "pushed", (0,), None).cost == 5 and len(calls) == 2  # another start state is another run
+    c = g.edges[2]
+    assert memo(c, "pushed", (2,), 10) is None  # 20 steps: fails within 10 ...
+    assert memo(c, "pushed", (2,), 8) is None and len(calls) == 3  # ... and so within 8, from memory
+    assert memo(c, "pushed", (2,), 30).cost == 20 and len(calls) == 4  # a longer budget is run again
+    assert memo.hits == 3
+    # with the memo the comparison search repeats no simulation of the first one
+    calls.clear()
+    memo = SimulationMemo(recording(simulate, calls), key=str)
+    plan = shortest_plan_or_options(g, 0, "ok", memo, max_expansions_per_node=1, compare_options=True)
+    assert plan.cost == 15 and len(calls) == 5 and memo.hits == 1  # a from the start state is reused
+
+
 def test_parallel_samples_of_a_shortcut_push_one_label():
     # Two samples of shortcut s both reach node 1 before the option a, in states from which b fails. They
     # are one way on: only the cheaper is a label, so with two expansions per node a's arrival is expanded
@@ -584,3 +660,41 @@ def test_shared_shortcut_rollouts_give_the_same_episode_with_fewer_simulated_ste
     assert [(s.label, s.steps) for s in shared.segments] == [(s.label, s.steps) for s in alone.segments]
     np.testing.assert_array_equal(np.asarray(shared.actions), np.asarray(alone.actions))
     assert shared.planning_env_steps < alone.planning_env_steps / 4  # measured: 2,162 against 17,679
+
+
+def test_the_planner_compares_with_the_options_alone_from_memory() -> None:
+    """``PlannerConfig.compare_options`` reaches the search, and its second search is mostly answered from
+    the memo: on Obstacle 2D test task 10000 with one expansion per node (measured on an AMD EPYC: 430
+    simulated steps, 443 with the comparison, 49 for the options alone) the plan is the same, and the
+    comparison costs more steps than the capped search but fewer than it and Pure Planning together."""
+    import dataclasses
+    from pathlib import Path
+
+    from slap_bench import slap
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.harness.presets import PRESETS
+
+    library = Path(__file__).resolve().parents[1] / "tests" / "data" / "obstacle2d_default_seed0_library"
+    system = ENVS["obstacle2d"].system_factory()()
+    config = PRESETS["obstacle2d"]["default"].slap
+    capped = dataclasses.replace(config.planner, max_expansions_per_node=1)
+    episodes = []
+    for planner_config, shortcuts in [(capped, None), (capped, library),
+                                      (dataclasses.replace(capped, compare_options=True), library)]:
+        planner = slap.make_planner(system, dataclasses.replace(config, planner=planner_config), shortcuts)
+        env = system.make_env(1)
+        episodes.append(planner.solve(env, 10000))
+        env.close()
+    options, alone, compared = episodes
+    assert alone.success and compared.success and alone.shortcuts_used
+    assert [(s.label, s.steps) for s in compared.segments] == [(s.label, s.steps) for s in alone.segments]
+    assert alone.planning_env_steps < compared.planning_env_steps < alone.planning_env_steps + options.planning_env_steps
+
+
+def test_compare_options_is_left_out_of_records_while_off() -> None:
+    # Baseline model fingerprints hash the planner config: the field added later must not change them.
+    from slap_bench.io import plain
+    from slap_bench.planning.planner import PlannerConfig
+
+    assert "compare_options" not in plain(PlannerConfig())
+    assert plain(PlannerConfig(compare_options=True))["compare_options"] is True

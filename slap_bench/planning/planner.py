@@ -11,8 +11,9 @@ import numpy as np
 from slap_bench.abstractions.operators import GroundOperator
 from slap_bench.abstractions.skills import Controller, SkillController
 from slap_bench.abstractions.system import SlapEnv, System
+from slap_bench.io import OMIT_IF_DEFAULT
 from slap_bench.planning.graph import Edge, PlanningGraph, build_graph
-from slap_bench.planning.search import EdgeOutcome, Plan, cost_to_go, shortest_plan_or_options
+from slap_bench.planning.search import EdgeOutcome, Plan, SimulationMemo, cost_to_go, shortest_plan_or_options
 from slap_bench.planning.simulation import Arrivals, EdgeSimulator, run_controller
 
 ShortcutProvider = Callable[[PlanningGraph], list[Edge]]
@@ -29,13 +30,19 @@ class PlannerConfig:
     a chaotic edge such as knocking a tower over can then differ from the simulated one that the plan relies
     on. Restoring first makes execution repeat the planned simulation bit for bit. The physical state is
     unchanged (the same poses, velocities and controller targets); the step indices of the restores are
-    recorded in ``Episode.restore_steps`` and replayed by the leaderboard certificate."""
+    recorded in ``Episode.restore_steps`` and replayed by the leaderboard certificate.
+
+    ``compare_options``: with a cap on expansions per node, a plan with shortcuts can be longer than the
+    options' alone (``shortest_plan_or_options``); also search the options alone, bounded by that plan's
+    cost, and keep the shorter. The repeated simulations are answered from a ``SimulationMemo`` (a
+    deterministic simulator only). Off in the presets, so that their committed results stay reproducible."""
 
     max_nodes: int = 1300
     t_eval: int = 150
     max_expansions_per_node: int | None = None
     max_replans: int = 5
     restore_before_edges: bool = False
+    compare_options: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
 
 
 @dataclass
@@ -110,7 +117,8 @@ class AbstractPlanner:
         # Edges that share a rollout (Edge.rollout_key) are decided by one run towards all their targets.
         # A stochastic simulator draws its noise in call order, so there every edge keeps its own run.
         shared: dict[tuple[int, Hashable], list[frozenset]] = {}
-        if not getattr(simulator.env, "stochastic", False):
+        deterministic = not getattr(simulator.env, "stochastic", False)
+        if deterministic:
             for edge in graph.edges:
                 if edge.rollout_key is not None:
                     shared.setdefault((edge.source, edge.rollout_key), []).append(graph.nodes[edge.target])
@@ -132,9 +140,11 @@ class AbstractPlanner:
             hit = run.outcome(target, limit)
             return None if hit is None else EdgeOutcome(*hit)
 
+        compare = self.config.compare_options
+        search_simulate = SimulationMemo(simulate, np.ndarray.tobytes) if compare and deterministic else simulate
         # the per-step replanner looks up ways on in the simulated edge costs: keep that table complete
-        plan = shortest_plan_or_options(graph, 0, state, simulate, self.config.max_expansions_per_node,
-                                        skip_dead_arrivals=not self.system.replan_every_step)
+        plan = shortest_plan_or_options(graph, 0, state, search_simulate, self.config.max_expansions_per_node,
+                                        skip_dead_arrivals=not self.system.replan_every_step, compare_options=compare)
         return graph, plan
 
     def solve(self, env: SlapEnv, task_seed: int, on_step: StepHook | None = None) -> Episode:

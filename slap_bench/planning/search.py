@@ -54,6 +54,7 @@ def shortest_plan(
     simulate: BudgetedSimulate,
     max_expansions_per_node: int | None = None,
     skip_dead_arrivals: bool = True,
+    cost_bound: int | None = None,
 ) -> Plan[S] | None:
     """Path-dependent Dijkstra over (node, path) labels.
 
@@ -83,6 +84,9 @@ def shortest_plan(
     edges into nodes already reached more cheaply (diamonds of the abstract graph: the same objects moved
     in another order). ``Plan.edge_costs`` then lacks the skipped edges (turn it off where a complete
     table matters: the per-step replanner).
+
+    ``cost_bound``: only a plan costing less is of use (a plan already known elsewhere); the search is
+    bounded by it from the start, as by a goal path it found itself, and returns None if nothing beats it.
     """
     tie = itertools.count()
     queue: list[tuple[int, int, int, tuple[int, ...], list[Edge], list[EdgeOutcome[S]], S]] = [
@@ -93,10 +97,11 @@ def shortest_plan(
     cap = max_expansions_per_node if skip_dead_arrivals else None
     one_label_per_shortcut = max_expansions_per_node is not None
     best: Plan[S] | None = None
+    bound = cost_bound  # the cost a goal path must beat: the best one found so far, else cost_bound
     expansions = simulations = 0
     edge_costs: dict[int, int] = {}
     if start in graph.goal_nodes:
-        return Plan(0, [], [], [start])
+        return Plan(0, [], [], [start]) if cost_bound is None or cost_bound > 0 else None
     pushes: list[tuple[int, Edge, EdgeOutcome[S]]] = []  # the labels that the current expansion makes
 
     def push(total: int, edge: Edge, outcome: EdgeOutcome[S]) -> None:
@@ -105,7 +110,7 @@ def shortest_plan(
 
     while queue:
         cost, _, node, path, edges, outcomes, state = heapq.heappop(queue)
-        if best is not None and cost >= best.cost:
+        if bound is not None and cost >= bound:
             break
         if max_expansions_per_node is not None and expansions_at.get(node, 0) >= max_expansions_per_node:
             continue
@@ -118,7 +123,7 @@ def shortest_plan(
         for edge in graph.forward_edges(node):
             if edge.retry and (edge.target, edge.shortcut_id) in samples:
                 continue
-            budget = None if best is None else best.cost - cost - 1  # steps that still beat the best path
+            budget = None if bound is None else bound - cost - 1  # steps that still beat the best path
             if budget is not None and budget < 1:
                 break
             known = arrivals.get(edge.target, ())  # goal nodes are never pushed, so never capped here
@@ -137,15 +142,16 @@ def shortest_plan(
                 key = (edge.target, edge.shortcut_id)
                 if key not in samples or total < samples[key][0]:
                     samples[key] = (total, edge, outcome)
-            if best is not None and total >= best.cost:
+            if bound is not None and total >= bound:
                 continue
             if edge.target in graph.goal_nodes:
                 best = Plan(total, [*edges, edge], [*outcomes, outcome], [*here, edge.target])
+                bound = total
             elif not (edge.is_shortcut and one_label_per_shortcut):
                 push(total, edge, outcome)
         if one_label_per_shortcut:  # the cheapest sample of each shortcut is its one label (see the docstring)
             for total, edge, outcome in samples.values():
-                if edge.target not in graph.goal_nodes and (best is None or total < best.cost):
+                if edge.target not in graph.goal_nodes and (bound is None or total < bound):
                     push(total, edge, outcome)
         for total, edge, outcome in pushes:
             heapq.heappush(queue, (total, next(tie), edge.target, here, [*edges, edge], [*outcomes, outcome],
@@ -162,22 +168,73 @@ def shortest_plan_or_options(
     simulate: BudgetedSimulate,
     max_expansions_per_node: int | None = None,
     skip_dead_arrivals: bool = True,
+    compare_options: bool = False,
 ) -> Plan[S] | None:
     """``shortest_plan``, and if it finds nothing on a graph with shortcuts, two fallbacks. With a cap on
     expansions per node, the first path to reach a node is the one expanded there; a shortcut can get there
     first in a low-level state from which the options fail (a blocker pushed where no grasp fits) and so
     cut off every goal path behind it. The first fallback searches again with twice the cap, so a second,
     costlier arrival at each node is expanded too and the shortcuts elsewhere on the path still count; the
-    second searches the given options alone, which keeps SLAP's success at least Pure Planning's."""
+    second searches the given options alone, which keeps SLAP's success at least Pure Planning's.
+
+    The same cut-off can make a plan with shortcuts longer than the options' alone (their cheaper
+    continuation was behind a node that a shortcut reached first). ``compare_options`` (meaningful with a
+    cap; without one the search is exact) then also searches the options alone, bounded by the plan's cost,
+    and returns that plan if it is strictly shorter: the plan is never longer than Pure Planning's. Both
+    searches simulate the same option edges from the same states at first; wrap ``simulate`` in a
+    ``SimulationMemo`` so that the second one does not repeat them."""
     plan = shortest_plan(graph, start, start_state, simulate, max_expansions_per_node, skip_dead_arrivals)
-    if plan is not None or not any(e.is_shortcut for e in graph.edges):
+    if not any(e.is_shortcut for e in graph.edges):
         return plan
+    if plan is not None:
+        if not compare_options:
+            return plan
+        options = shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node,
+                                skip_dead_arrivals, cost_bound=plan.cost)
+        if options is None:
+            return plan
+        options.expansions += plan.expansions
+        options.simulations += plan.simulations
+        costs = dict(plan.edge_costs)  # the per-step replanner's table: both searches' cheapest runs
+        for edge_id, cost in options.edge_costs.items():
+            costs[edge_id] = min(cost, costs.get(edge_id, cost))
+        options.edge_costs = costs
+        return options
     if max_expansions_per_node is not None:
         plan = shortest_plan(graph, start, start_state, simulate, 2 * max_expansions_per_node, skip_dead_arrivals)
         if plan is not None:
             return plan
     return shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node,
                          skip_dead_arrivals)
+
+
+class SimulationMemo(Generic[S]):
+    """A deterministic ``simulate`` that remembers its runs: (edge, start state) -> outcome and budget.
+
+    A repeated call is answered from memory when the earlier run decides it: a success in ``c`` steps is a
+    success for any budget of at least ``c`` and a failure for less; a failure within budget ``b`` (None:
+    none) is a failure for any budget up to ``b``. ``key`` maps a state to something hashable (NumPy
+    states: ``ndarray.tobytes``). Only for simulators that repeat a run exactly from a restored state (not
+    one whose noise is drawn in call order)."""
+
+    def __init__(self, simulate: BudgetedSimulate, key: Callable[[S], Hashable]) -> None:
+        self.simulate, self.key = simulate, key
+        self.runs: dict[tuple[int, Hashable], tuple[EdgeOutcome[S] | None, int | None]] = {}
+        self.hits = 0
+
+    def __call__(self, edge: Edge, state: S, path: tuple[int, ...], budget: int | None) -> EdgeOutcome[S] | None:
+        key = (id(edge), self.key(state))
+        if key in self.runs:
+            outcome, ran = self.runs[key]
+            if outcome is not None:
+                self.hits += 1
+                return outcome if budget is None or outcome.cost <= budget else None
+            if ran is None or (budget is not None and budget <= ran):
+                self.hits += 1
+                return None
+        outcome = self.simulate(edge, state, path, budget)
+        self.runs[key] = (outcome, budget)
+        return outcome
 
 
 def cost_to_go(graph: PlanningGraph, edge_costs: dict[int, int]) -> tuple[dict[int, int], dict[int, Edge]]:
