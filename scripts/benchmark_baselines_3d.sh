@@ -13,7 +13,8 @@
 # Abstract HER's (SLAP's default shortcut data, 50k SAC env steps per shortcut, at most 3e5): METHODS=abstract_her
 # with the OUT of the Abstract Subgoals run, whose shortcut data it then loads instead of making it again (~35 min
 # of collection and pruning saved); Cleanup seeds 0 and 1 (SEEDS="0 1", ~35 and ~25 min of training), the Drawer's
-# seed 0 (~90 min), each beside one other run.
+# seed 0 (~90 min), each beside one other run; the Tower's seed 0 made its own data (~23 min) and trained ~90 min
+# beside one to three other runs.
 # Usage: bash scripts/benchmark_baselines_3d.sh [OUT] [ENV ...]   (METHODS="ppo hrl" picks methods, SEEDS="0 1" seeds)
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
