@@ -347,6 +347,8 @@ def test_a_shortcut_that_cuts_off_a_node_is_searched_around_before_the_options_a
     assert shortest_plan(g, 0, "ok", simulate, max_expansions_per_node=1) is None
     plan = shortest_plan_or_options(g, 0, "ok", simulate, max_expansions_per_node=1)
     assert plan is not None and [e.label for e in plan.edges] == ["a", "t"] and plan.cost == 6
+    compared = shortest_plan_or_options(g, 0, "ok", simulate, max_expansions_per_node=1, compare_options=True)
+    assert [e.label for e in compared.edges] == ["a", "t"]  # shorter than the options' 15: kept
 
 
 def cut_off_options_graph() -> tuple[PlanningGraph, Sim]:
@@ -422,6 +424,31 @@ def test_simulation_memo_answers_the_runs_it_decides():
     memo = SimulationMemo(recording(simulate, calls), key=str)
     plan = shortest_plan_or_options(g, 0, "ok", memo, max_expansions_per_node=1, compare_options=True)
     assert plan.cost == 15 and len(calls) == 5 and memo.hits == 1  # a from the start state is reused
+
+
+def test_compare_options_also_checks_the_plan_of_the_search_with_twice_the_cap():
+    # As above, with t taking 12 steps and two shortcuts u1, u2 into node 2 (1 and 2 steps, leaving the block
+    # pushed, from where c fails): they use up node 2's two expansions in the second search too, so its plan
+    # is a, t (17), where the options alone take 15.
+    g = make_graph(4, [(0, 1, "a"), (1, 2, "b"), (2, 3, "c")], {3})
+    g.add_edge(Edge(0, 1, "s", lambda: None, is_shortcut=True, shortcut_id="s"))
+    g.add_edge(Edge(1, 3, "t", lambda: None, is_shortcut=True, shortcut_id="t"))
+    g.add_edge(Edge(0, 2, "u1", lambda: None, is_shortcut=True, shortcut_id="u1"))
+    g.add_edge(Edge(0, 2, "u2", lambda: None, is_shortcut=True, shortcut_id="u2"))
+
+    def simulate(edge, state, path, budget=None):
+        if edge.label in ("b", "c", "t") and state == "pushed":
+            return None
+        cost = {"a": 5, "b": 5, "c": 5, "s": 0, "t": 12, "u1": 1, "u2": 2}[edge.label]
+        if budget is not None and cost > budget:
+            return None
+        return EdgeOutcome(cost, "pushed" if edge.label in ("s", "u1", "u2") else "ok")
+
+    assert shortest_plan(g, 0, "ok", simulate, max_expansions_per_node=1) is None
+    plan = shortest_plan_or_options(g, 0, "ok", simulate, max_expansions_per_node=1)
+    assert [e.label for e in plan.edges] == ["a", "t"] and plan.cost == 17
+    compared = shortest_plan_or_options(g, 0, "ok", simulate, max_expansions_per_node=1, compare_options=True)
+    assert [e.label for e in compared.edges] == ["a", "b", "c"] and compared.cost == 15
 
 
 def test_parallel_samples_of_a_shortcut_push_one_label():

@@ -179,33 +179,28 @@ def shortest_plan_or_options(
 
     The same cut-off can make a plan with shortcuts longer than the options' alone (their cheaper
     continuation was behind a node that a shortcut reached first). ``compare_options`` (meaningful with a
-    cap; without one the search is exact) then also searches the options alone, bounded by the plan's cost,
-    and returns that plan if it is strictly shorter: the plan is never longer than Pure Planning's. Both
-    searches simulate the same option edges from the same states at first; wrap ``simulate`` in a
-    ``SimulationMemo`` so that the second one does not repeat them."""
+    cap; without one the search is exact) then also searches the options alone, bounded by the cost of the
+    plan found (by either search with shortcuts), and returns that plan if it is strictly shorter: the plan
+    is never longer than Pure Planning's. The searches simulate the same option edges from the same states
+    at first; wrap ``simulate`` in a ``SimulationMemo`` so that the later ones do not repeat them."""
     plan = shortest_plan(graph, start, start_state, simulate, max_expansions_per_node, skip_dead_arrivals)
     if not any(e.is_shortcut for e in graph.edges):
         return plan
-    if plan is not None:
-        if not compare_options:
-            return plan
-        options = shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node,
-                                skip_dead_arrivals, cost_bound=plan.cost)
-        if options is None:
-            return plan
-        options.expansions += plan.expansions
-        options.simulations += plan.simulations
-        costs = dict(plan.edge_costs)  # the per-step replanner's table: both searches' cheapest runs
-        for edge_id, cost in options.edge_costs.items():
-            costs[edge_id] = min(cost, costs.get(edge_id, cost))
-        options.edge_costs = costs
-        return options
-    if max_expansions_per_node is not None:
+    if plan is None and max_expansions_per_node is not None:
         plan = shortest_plan(graph, start, start_state, simulate, 2 * max_expansions_per_node, skip_dead_arrivals)
-        if plan is not None:
-            return plan
-    return shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node,
-                         skip_dead_arrivals)
+    if plan is not None and not compare_options:
+        return plan
+    options = shortest_plan(graph.without_shortcuts(), start, start_state, simulate, max_expansions_per_node,
+                            skip_dead_arrivals, cost_bound=None if plan is None else plan.cost)
+    if plan is None or options is None:
+        return plan or options
+    options.expansions += plan.expansions
+    options.simulations += plan.simulations
+    costs = dict(plan.edge_costs)  # the per-step replanner's table: both searches' cheapest runs
+    for edge_id, cost in options.edge_costs.items():
+        costs[edge_id] = min(cost, costs.get(edge_id, cost))
+    options.edge_costs = costs
+    return options
 
 
 class SimulationMemo(Generic[S]):
