@@ -290,6 +290,7 @@ def _prepare(ctx: RunContext, max_shortcuts: int | None, slap_data: str | None, 
 
 class AbstractSubgoalsBaseline(BaselineMethod):
     name = "abstract_subgoals"
+    plans = True
     description = ("SLAP ablation: one PPO policy for all shortcuts, observation = object features + multi-hot target "
                    "abstract state; planned with like SLAP's shortcuts")
     uses_shortcut_data = True
@@ -320,7 +321,7 @@ class AbstractSubgoalsBaseline(BaselineMethod):
         system = ctx.eval_system()
         slap = ctx.preset.slap
         if "policy.pt" not in store.manifest["files"] or not _same_objects(system, meta):  # no learned edges
-            return evaluate_planner(AbstractPlanner(system, slap.planner), system, task_seeds, self.name,
+            return evaluate_planner(AbstractPlanner(system, ctx.eval_planner()), system, task_seeds, self.name,
                                     video_dir, num_videos, ctx.progress, on_episode=ctx.on_episode)
         policy = load_actor_critic(store, "policy.pt", meta["obs_dim"] + len(meta["atoms"]), meta["act_dim"],
                                    cfg.ppo.net_arch)
@@ -331,7 +332,7 @@ class AbstractSubgoalsBaseline(BaselineMethod):
 
         targets = [parse_atoms(t, meta["object_types"]) for t in meta["targets"]]
         provider = goal_provider(system, targets, act, "subgoal", slap.shortcut_attempts, slap.stochastic_policies)
-        planner = AbstractPlanner(system, slap.planner, provider)
+        planner = AbstractPlanner(system, ctx.eval_planner(), provider)
         return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress, on_episode=ctx.on_episode)
 
 
@@ -375,6 +376,7 @@ class AbstractHERConfig:
 
 class AbstractHERBaseline(BaselineMethod):
     name = "abstract_her"
+    plans = True
     description = ("SLAP ablation: one SAC policy for all shortcuts with node-based HER (goals = multi-hot abstract "
                    "target states); planned with like SLAP's shortcuts")
     uses_shortcut_data = True
@@ -406,9 +408,8 @@ class AbstractHERBaseline(BaselineMethod):
         cfg: AbstractHERConfig = self.config(ctx)
         meta = store.manifest["meta"]
         system = ctx.eval_system()
-        slap = ctx.preset.slap
         if "policy.pt" not in store.manifest["files"] or not _same_objects(system, meta):  # no learned edges
-            return evaluate_planner(AbstractPlanner(system, slap.planner), system, task_seeds, self.name,
+            return evaluate_planner(AbstractPlanner(system, ctx.eval_planner()), system, task_seeds, self.name,
                                     video_dir, num_videos, ctx.progress, on_episode=ctx.on_episode)
         space = goal_observation_space(meta["obs_dim"], len(meta["atoms"]), multi_hot=True)
         policy = sac_policy(space, meta["act_dim"], cfg.sac.net_arch)
@@ -425,5 +426,5 @@ class AbstractHERBaseline(BaselineMethod):
 
         targets = [parse_atoms(t, meta["object_types"]) for t in meta["targets"]]
         provider = goal_provider(system, targets, act, "her", 1, False)
-        planner = AbstractPlanner(system, slap.planner, provider)
+        planner = AbstractPlanner(system, ctx.eval_planner(), provider)
         return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress, on_episode=ctx.on_episode)

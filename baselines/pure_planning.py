@@ -14,6 +14,7 @@ from slap_bench.planning.planner import AbstractPlanner, Episode, PlannerConfig
 class PurePlanning(Method):
     name = "pure_planning"
     needs_training = False
+    plans = True
     description = "abstract planning graph + path-dependent Dijkstra over the given options, no learning"
 
     def train(self, ctx: RunContext) -> dict[str, Any]:
@@ -23,8 +24,8 @@ class PurePlanning(Method):
         self, ctx: RunContext, task_seeds: list[int], video_dir: Path | None = None, num_videos: int = 0
     ) -> list[Episode]:
         system = ctx.eval_system()
-        planner = AbstractPlanner(system, ctx.preset.slap.planner)
-        factory = functools.partial(_planner, config=ctx.preset.slap.planner)
+        planner = AbstractPlanner(system, ctx.eval_planner())
+        factory = functools.partial(_planner, config=ctx.eval_planner())
         return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress,
                                 (factory, ctx.eval_system_factory or ctx.system_factory, ctx.workers),
                                 on_episode=ctx.on_episode)

@@ -38,6 +38,7 @@ from slap_bench.harness.results import (
 )
 from slap_bench.harness.splits import get_split
 from slap_bench.io import CorruptFileError, atomic_write_json, plain
+from slap_bench.planning.planner import parse_planner_overrides
 
 EXIT_BAD_INPUT = 2
 
@@ -75,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--split", default="test", help="evaluation split (default: test)")
     parser.add_argument("--task-seeds", nargs="+", type=_seed, default=None, metavar="T",
                         help="evaluate on these task seeds instead of the split")
+    parser.add_argument("--planner", nargs="+", default=[], metavar="FIELD=VALUE",
+                        help="change PlannerConfig fields at evaluation only, e.g. compare_options=true (methods "
+                             "that plan; the trained model is the preset's, and the results record the change)")
     parser.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default: runs/)")
     parser.add_argument("--workers", type=_positive, default=2, help="parallel processes for shortcut training and planner evaluation")
     parser.add_argument("--video", type=int, default=0, metavar="N", help="record the first N episodes to MP4")
@@ -104,6 +108,15 @@ def main(argv: list[str] | None = None) -> int:
         split = get_split(args.env, args.split)
     except KeyError as exc:
         _fail(parser, str(exc.args[0]))
+    try:
+        planner_overrides = parse_planner_overrides(args.planner)
+    except ValueError as exc:
+        _fail(parser, f"--planner: {exc}")
+    if planner_overrides:
+        planning = sorted(name for name, m in METHODS.items() if m.plans)
+        for method_name in args.method:
+            if not METHODS[method_name].plans:
+                _fail(parser, f"--planner: method {method_name} does not plan; it applies to: {', '.join(planning)}")
     env_spec = ENVS[args.env]
     task_seeds = list(args.task_seeds) if args.task_seeds else list(split.task_seeds)
     train_split = get_split(args.env, "train")
@@ -127,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         for method_name in args.method:
             method = METHODS[method_name]
             preset, train_seeds = setups[method_name]
+            config = _config(preset, planner_overrides)
             started_at, started = dt.datetime.now(dt.timezone.utc), time.perf_counter()
             run_dir = args.out / args.env / method_name / args.preset
             seeds = args.seed if method.needs_training else args.seed[:1]
@@ -134,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
             for seed in seeds:
                 ctx = RunContext(args.env, preset, env_spec.system_factory(), train_seeds, seed,
                                  run_dir / f"seed{seed}", args.workers, not args.no_progress,
-                                 eval_system_factory=env_spec.system_factory(**dict(split.env_kwargs)))
+                                 eval_system_factory=env_spec.system_factory(**dict(split.env_kwargs)),
+                                 planner_overrides=planner_overrides)
                 print(f"[{method_name}] seed {seed}: training" if method.needs_training else f"[{method_name}]",
                       flush=True)
                 report = method.train(ctx)
@@ -142,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
                 library = getattr(method, "library_dir", None)
                 manifest = library(ctx) / "manifest.json" if library is not None else None
                 log = _episode_log(ctx.out_dir, "custom" if args.task_seeds else args.split, method_name,
-                                   preset, args.env, dict(split.env_kwargs), train_seeds, seed, report,
+                                   preset, config, args.env, dict(split.env_kwargs), train_seeds, seed, report,
                                    checkpoint_sha256(manifest), code)
                 logged = log.load()
                 recorded = set(task_seeds[: args.video])  # rerun: their videos are made during the episode
@@ -169,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
             custom = bool(args.task_seeds)
             results = make_submission(
                 method={"name": method_name, "description": method.description, "preset": preset.name,
-                        "preset_description": preset.description, "config": _config(preset)},
+                        "preset_description": preset.description, "config": config},
                 env=args.env, env_id=env_spec.env_id, env_kwargs=system.env_kwargs,
                 max_episode_steps=system.max_episode_steps,
                 split={"name": "custom" if custom else args.split,
@@ -199,13 +214,13 @@ def _shortcut_counts(report: dict[str, Any], records: list[dict[str, Any]]) -> d
             "used": len(used)}
 
 
-def _episode_log(seed_dir: Path, split: str, method: str, preset: Any, env: str, env_kwargs: dict[str, Any],
-                 train_seeds: list[int], seed: int, report: dict[str, Any], checkpoint: str | None,
-                 code: tuple[str | None, bool | None]) -> EpisodeLog:
+def _episode_log(seed_dir: Path, split: str, method: str, preset: Any, config: dict[str, Any], env: str,
+                 env_kwargs: dict[str, Any], train_seeds: list[int], seed: int, report: dict[str, Any],
+                 checkpoint: str | None, code: tuple[str | None, bool | None]) -> EpisodeLog:
     """The log of finished episodes for these inputs (``harness.episode_log``): a rerun resumes from it."""
     volatile = {"resumed", "wall_clock_s"}  # differ between a run and its resumption, not in what it trained
     trained = {k: v for k, v in (report or {}).items() if k not in volatile}
-    key = fingerprint(method=method, preset=preset.name, config=_config(preset), env=env, env_kwargs=env_kwargs,
+    key = fingerprint(method=method, preset=preset.name, config=config, env=env, env_kwargs=env_kwargs,
                       train_seeds=train_seeds, seed=seed, trained=trained, checkpoint=checkpoint, code=list(code))
     return EpisodeLog(seed_dir / "episodes" / f"{method}-{split}-{key}.jsonl")
 
@@ -216,10 +231,13 @@ def _presets(method: Any, env: str) -> dict[str, Any]:
     return own(env) if own is not None else PRESETS[env]
 
 
-def _config(preset: Any) -> dict[str, Any]:
+def _config(preset: Any, planner_overrides: dict[str, Any]) -> dict[str, Any]:
+    """The preset's config, verbatim, and any ``--planner`` changes under ``planner_overrides``."""
     if hasattr(preset, "record"):  # a baseline preset records its own config
-        return preset.record()
-    return {"num_train_tasks": preset.num_train_tasks, **plain(preset.slap)}
+        config = preset.record()
+    else:
+        config = {"num_train_tasks": preset.num_train_tasks, **plain(preset.slap)}
+    return {**config, "planner_overrides": planner_overrides} if planner_overrides else config
 
 
 def _print_table(summaries: dict[str, dict[str, Any]], per_task: dict[str, dict[int, list[int]]]) -> None:

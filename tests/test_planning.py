@@ -725,3 +725,29 @@ def test_compare_options_is_left_out_of_records_while_off() -> None:
 
     assert "compare_options" not in plain(PlannerConfig())
     assert plain(PlannerConfig(compare_options=True))["compare_options"] is True
+
+
+def test_planner_overrides_parse_typed_values_and_name_bad_ones() -> None:
+    from slap_bench.planning.planner import PlannerConfig, parse_planner_overrides
+
+    parsed = parse_planner_overrides(["compare_options=true", "max_expansions_per_node=None", "t_eval=7",
+                                      "restore_before_edges=False"])
+    assert parsed == {"compare_options": True, "max_expansions_per_node": None, "t_eval": 7,
+                      "restore_before_edges": False}
+    assert parse_planner_overrides([]) == {}
+    for texts, message in [
+        (["compare=true"], "bad planner override 'compare=true': expected FIELD=VALUE with FIELD one of max_nodes"),
+        (["t_eval"], "bad planner override 't_eval'"),
+        (["t_eval=ten"], "bad value 'ten' for planner field t_eval: expected an integer"),
+        (["t_eval=none"], "bad value 'none' for planner field t_eval: expected an integer"),
+        (["max_expansions_per_node=x"], "expected an integer or none"),
+        (["compare_options=1"], "bad value '1' for planner field compare_options: expected true or false"),
+        (["t_eval=0"], "PlannerConfig.t_eval must be at least 1, got 0"),
+        (["max_replans=-1"], "PlannerConfig.max_replans must be at least 0, got -1"),
+        (["t_eval=5", "t_eval=6"], "planner field 't_eval' given twice"),
+    ]:
+        with pytest.raises(ValueError) as info:
+            parse_planner_overrides(texts)
+        assert message in str(info.value)
+    with pytest.raises(ValueError, match="max_expansions_per_node must be at least 1, got 0"):
+        PlannerConfig(max_expansions_per_node=0)

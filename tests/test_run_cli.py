@@ -122,6 +122,9 @@ def test_corrupt_checkpoint_is_reported_and_kept(smoke_run: Path, tmp_path: Path
         (["--method", "slap", "--env", "obstacle2d", "--split", "mystery"], "unknown split 'mystery'"),
         (["--method", "slap", "--env", "obstacle2d", "--task-seeds", "0"], "are training tasks"),
         (["--method", "slap", "--env", "obstacle2d", "--workers", "0"], "expected a positive integer"),
+        (["--method", "slap", "--env", "obstacle2d", "--planner", "cap=2"], "bad planner override 'cap=2'"),
+        (["--method", "slap", "ppo", "--env", "obstacle2d", "--planner", "compare_options=true"],
+         "method ppo does not plan; it applies to: abstract_her, abstract_subgoals, pure_planning, slap"),
     ],
 )
 def test_bad_input_exits_2_with_a_clear_message(args: list[str], message: str, tmp_path: Path) -> None:
@@ -243,17 +246,18 @@ def test_stopped_evaluation_resumes_from_the_episode_log(smoke_run: Path, tmp_pa
 
 def test_episode_log_is_keyed_by_everything_the_episodes_depend_on(tmp_path: Path) -> None:
     from slap_bench.harness.presets import PRESETS
-    from slap_bench.run import _episode_log
+    from slap_bench.run import _config, _episode_log
 
-    preset = PRESETS["obstacle2d"]["smoke"]
-    base = dict(seed_dir=tmp_path, split="test", method="slap", preset=preset, env="obstacle2d", env_kwargs={},
-                train_seeds=[0], seed=0, report={"env_steps": 5, "resumed": False, "wall_clock_s": 1.0},
-                checkpoint="abc", code=("c0", False))
+    preset, other = PRESETS["obstacle2d"]["smoke"], PRESETS["obstacle2d"]["default"]
+    base = dict(seed_dir=tmp_path, split="test", method="slap", preset=preset, config=_config(preset, {}),
+                env="obstacle2d", env_kwargs={}, train_seeds=[0], seed=0,
+                report={"env_steps": 5, "resumed": False, "wall_clock_s": 1.0}, checkpoint="abc", code=("c0", False))
     path = _episode_log(**base).path
     # A resumed training report (other wall clock, resumed flag) trained the same thing: same log.
     assert _episode_log(**{**base, "report": {"env_steps": 5, "resumed": True, "wall_clock_s": 9.0}}).path == path
     for change in ({"checkpoint": "abd"}, {"code": ("c1", False)}, {"env_kwargs": {"num_obstacles": 2}},
-                   {"preset": PRESETS["obstacle2d"]["default"]}, {"seed": 1}, {"report": {"env_steps": 6}}):
+                   {"preset": other, "config": _config(other, {})}, {"seed": 1}, {"report": {"env_steps": 6}},
+                   {"config": _config(preset, {"compare_options": True})}):
         assert _episode_log(**{**base, **change}).path != path, change
 
 
@@ -347,3 +351,36 @@ def test_throughput_times_edges_and_writes_them_once(tmp_path: Path, capsys: pyt
         throughput(args)
     assert exc.value.code == 2
     assert out.read_bytes() == before and f"--out {out} exists" in capsys.readouterr().err
+
+
+def test_planner_overrides_apply_at_evaluation_only(smoke_run: Path, tmp_path: Path) -> None:
+    """``--planner`` evaluates the trained model with changed PlannerConfig fields: nothing is retrained, the
+    episodes follow the changed planner (an edge limit of one step fails every option, so no plan exists),
+    and the results record the change (the leaderboard shows it beside the preset)."""
+    import shutil
+
+    from slap_bench.leaderboard.render import preset_label
+    from slap_bench.leaderboard.schema import Submission
+
+    shutil.copytree(smoke_run / "obstacle2d", tmp_path / "obstacle2d")
+    library = tmp_path / "obstacle2d" / "slap" / "smoke" / "seed0" / "shortcuts"
+    earlier = set(tmp_path.rglob("results*.json"))  # other tests may have added results.1.json
+
+    def stamps() -> dict[Path, int]:  # the data and policies (a rerun rewrites train_report.json only)
+        return {p: p.stat().st_mtime_ns for p in library.rglob("*") if p.is_file() and p.name != "train_report.json"}
+
+    before = stamps()
+    assert main(["--method", "slap", "pure_planning", *SMOKE, "--out", str(tmp_path), "--task-seeds", "10000",
+                 "--planner", "t_eval=1"]) == 0
+    assert len(before) > 3 and stamps() == before
+    for method in ("slap", "pure_planning"):
+        (new,) = set((tmp_path / "obstacle2d" / method).rglob("results*.json")) - earlier
+        plain_run, changed = _results(tmp_path, method), json.loads(new.read_text())
+        assert changed["method"]["config"] == {**plain_run["method"]["config"], "planner_overrides": {"t_eval": 1}}
+        assert changed["provenance"]["command"].endswith("--planner t_eval=1")
+        (episode,) = changed["runs"][0]["episodes"]
+        assert not episode["success"] and episode["failure"] == "no plan found"
+        assert plain_run["runs"][0]["episodes"][0]["success"]
+        assert preset_label(Submission.model_validate(changed).method) == "smoke + planner t_eval=1"
+        assert preset_label(Submission.model_validate(plain_run).method) == "smoke"
+        assert method == "pure_planning" or changed["runs"][0]["train"]["resumed"] is True

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +13,7 @@ from tqdm.auto import tqdm
 from slap_bench.abstractions.system import System
 from slap_bench.harness.presets import Preset
 from slap_bench.harness.video import VideoRecorder
-from slap_bench.planning.planner import AbstractPlanner, Episode
+from slap_bench.planning.planner import AbstractPlanner, Episode, PlannerConfig
 
 
 @dataclass
@@ -32,15 +32,23 @@ class RunContext:
     eval_system_factory: Callable[[], System] | None = None
     # Called with each episode as soon as it ends (the harness logs it to disk, see harness.episode_log).
     on_episode: Callable[[Episode], None] | None = None
+    # PlannerConfig fields changed at evaluation only (``--planner``): training, and so the trained model
+    # and its fingerprint, keep the preset's planner.
+    planner_overrides: dict[str, Any] = field(default_factory=dict)
 
     def eval_system(self) -> System:
         return (self.eval_system_factory or self.system_factory)()
+
+    def eval_planner(self) -> PlannerConfig:
+        """The planner configuration to evaluate with: the preset's, with ``planner_overrides`` applied."""
+        return replace(self.preset.slap.planner, **self.planner_overrides)
 
 
 class Method(ABC):
     name: str
     needs_training: bool = True
     description: str = ""
+    plans: bool = False  # evaluates with the abstract planner (ctx.eval_planner()), so --planner applies
 
     @abstractmethod
     def train(self, ctx: RunContext) -> dict[str, Any]:

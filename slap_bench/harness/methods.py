@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,7 @@ def _baselines() -> list[Method]:
 class Slap(Method):
     name = "slap"
     description = "Shortcut Learning for Abstract Planning: given options + PPO shortcuts, planned with Dijkstra"
+    plans = True
 
     def library_dir(self, ctx: RunContext) -> Path:
         return ctx.out_dir / "shortcuts"
@@ -60,8 +62,9 @@ class Slap(Method):
         self, ctx: RunContext, task_seeds: list[int], video_dir: Path | None = None, num_videos: int = 0
     ) -> list[Episode]:
         system = ctx.eval_system()
-        planner = slap.make_planner(system, ctx.preset.slap, self.library_dir(ctx))
-        factory = functools.partial(slap.make_planner, config=ctx.preset.slap, library_dir=self.library_dir(ctx))
+        config = dataclasses.replace(ctx.preset.slap, planner=ctx.eval_planner())
+        planner = slap.make_planner(system, config, self.library_dir(ctx))
+        factory = functools.partial(slap.make_planner, config=config, library_dir=self.library_dir(ctx))
         return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress,
                                 (factory, ctx.eval_system_factory or ctx.system_factory, ctx.workers),
                                 on_episode=ctx.on_episode)

@@ -7,6 +7,7 @@ ranked. The output has no timestamps, so rendering twice gives identical files.
 from __future__ import annotations
 
 import io
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -155,7 +156,7 @@ def _cells(row: Row, readme_dir: Path) -> list[str]:
     commit = (m.code_commit or "–")[:7] + ("*" if m.code_dirty else "")
     return [
         f"[{name}]({link})",
-        m.preset,
+        preset_label(m),
         row.track,
         seeds,
         f"{succ['pooled'] * 100:.0f} % [{lo * 100:.0f}, {hi * 100:.0f}]",
@@ -167,6 +168,14 @@ def _cells(row: Row, readme_dir: Path) -> list[str]:
         "yes" if row.certified else "no",
         commit,
     ]
+
+
+def preset_label(method: Any) -> str:
+    """The preset's name, and the planner fields changed at evaluation (``run --planner``) if any."""
+    overrides = method.config.get("planner_overrides") or {}
+    if not isinstance(overrides, dict) or not overrides:
+        return method.preset
+    return f"{method.preset} + planner {', '.join(f'{k}={json.dumps(v)}' for k, v in sorted(overrides.items()))}"
 
 
 HEADER = [
@@ -189,7 +198,8 @@ def _overview_cell(row: Row, readme_dir: Path) -> str:
     s, m = row.stats, row.sub.method
     seeds = f", {s['seeds']} seed{'s' if s['seeds'] != 1 else ''}" if s["seeds"] else ""
     link = row.path.relative_to(readme_dir).as_posix()
-    return f"[{s['success_rate']['pooled'] * 100:.0f} % · {_num(s['plan_length']['mean'])}]({link}) ({m.preset}{seeds})"
+    return (f"[{s['success_rate']['pooled'] * 100:.0f} % · {_num(s['plan_length']['mean'])}]({link}) "
+            f"({preset_label(m)}{seeds})")
 
 
 def render_overview(root: Path, tables: dict[str, dict[str, list[Row]]]) -> list[str]:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Hashable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, get_args, get_type_hints
 
 import numpy as np
 
@@ -43,6 +44,42 @@ class PlannerConfig:
     max_replans: int = 5
     restore_before_edges: bool = False
     compare_options: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
+
+    def __post_init__(self) -> None:
+        for name, low in (("max_nodes", 1), ("t_eval", 1), ("max_expansions_per_node", 1), ("max_replans", 0)):
+            value = getattr(self, name)
+            if value is not None and value < low:
+                raise ValueError(f"PlannerConfig.{name} must be at least {low}, got {value}")
+
+
+def parse_planner_overrides(texts: list[str]) -> dict[str, Any]:
+    """``["compare_options=true", "max_expansions_per_node=none"]`` -> ``{"compare_options": True, ...}``:
+    PlannerConfig fields, each value parsed as its field's type (bool: true/false; ``none`` where the field
+    may be None). Raises ValueError naming the bad text and the valid fields or values."""
+    hints = get_type_hints(PlannerConfig)
+    names = [f.name for f in fields(PlannerConfig)]
+    out: dict[str, Any] = {}
+    for text in texts:
+        name, sep, raw = text.partition("=")
+        if not sep or name not in hints:
+            raise ValueError(f"bad planner override {text!r}: expected FIELD=VALUE with FIELD one of {', '.join(names)}")
+        if name in out:
+            raise ValueError(f"planner field {name!r} given twice")
+        kind, value = hints[name], raw.strip().lower()
+        if value == "none" and type(None) in get_args(kind):
+            out[name] = None
+        elif bool in (kind, *get_args(kind)):
+            if value not in ("true", "false"):
+                raise ValueError(f"bad value {raw!r} for planner field {name}: expected true or false")
+            out[name] = value == "true"
+        else:
+            try:
+                out[name] = int(value)
+            except ValueError:
+                allowed = "an integer or none" if type(None) in get_args(kind) else "an integer"
+                raise ValueError(f"bad value {raw!r} for planner field {name}: expected {allowed}") from None
+    replace(PlannerConfig(), **out)  # range checks (PlannerConfig.__post_init__)
+    return out
 
 
 @dataclass
