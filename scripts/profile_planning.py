@@ -15,7 +15,8 @@ the simulation fewer steps, because only a shorter edge could still beat the bes
 ``shortcut_shared``: one run that decides the samples of a shortcut towards all of its target nodes at once,
 see ``Edge.rollout_key``). Simulation counts and their env steps are reported for each. ``--shortcut-max-steps``, ``--shortcut-attempts`` and
 ``--shortcut-retries`` override the preset's values of the same ``SlapConfig`` fields, to measure their
-trade-off between planning work and plan length. ``--progress-every N`` prints a running count to stderr
+trade-off between planning work and plan length; ``--planner FIELD=VALUE ...`` changes ``PlannerConfig``
+fields as ``slap_bench.run --planner`` does. ``--progress-every N`` prints a running count to stderr
 every N simulations (for long searches).
 
 ``--graph-only`` simulates nothing: per task it builds the planning graph with the library's shortcut edges
@@ -43,7 +44,7 @@ from slap_bench.harness.presets import PRESETS
 from slap_bench.harness.results import code_state, provenance
 from slap_bench.harness.splits import get_split
 from slap_bench.io import atomic_write_json, sha256_file
-from slap_bench.planning.planner import AbstractPlanner
+from slap_bench.planning.planner import AbstractPlanner, parse_planner_overrides
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -56,6 +57,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--shortcut-max-steps", type=int)
     p.add_argument("--shortcut-attempts", type=int)
     p.add_argument("--shortcut-retries", type=int)
+    p.add_argument("--planner", nargs="+", default=[], metavar="FIELD=VALUE", help="PlannerConfig fields to change")
     p.add_argument("--progress-every", type=int, default=0)
     p.add_argument("--graph-only", action="store_true", help="count the graph's edges, simulate nothing")
     p.add_argument("--out", type=Path, help="also write the rows, with provenance, to this JSON file (never overwritten)")
@@ -75,6 +77,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     if args.shortcut_retries is not None and args.shortcut_retries < 0:
         p.error(f"--shortcut-retries must be at least 0, got {args.shortcut_retries}")
+    try:
+        args.planner = parse_planner_overrides(args.planner)
+    except ValueError as err:
+        p.error(f"--planner: {err}")
     if args.out is not None and args.out.exists():
         p.error(f"--out {args.out} exists; pass another path")
     return args
@@ -119,7 +125,9 @@ def main(argv: list[str] | None = None) -> None:
     config = PRESETS[args.env][args.preset].slap
     overrides = {name: getattr(args, name) for name in ("shortcut_max_steps", "shortcut_attempts", "shortcut_retries")
                  if getattr(args, name) is not None}
-    config = replace(config, **overrides)
+    config = replace(config, **overrides, planner=replace(config.planner, **args.planner))
+    if args.planner:  # recorded only when given, so rows stay comparable with earlier files
+        overrides["planner"] = args.planner
     system = ENVS[args.env].system_factory(**dict(split.env_kwargs))()
     planner = slap.make_planner(system, config, args.library)
     if args.graph_only:

@@ -328,6 +328,10 @@ def test_planning_profile_matches_the_harness_and_applies_overrides(smoke_run: P
     base = [sys.executable, str(script), "--env", "obstacle2d", "--library", str(library)]
     bad = subprocess.run([*base, "--shortcut-max-steps", "0"], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "--shortcut-max-steps must be at least 1, got 0" in bad.stderr
+    bad = subprocess.run([*base, "--planner", "t_eval=0"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "--planner: PlannerConfig.t_eval must be at least 1, got 0" in bad.stderr
+    one = profile(usable, "--graph-only", "--planner", "max_nodes=1")[0]  # one expansion: start + successors
+    assert 1 < one["nodes"] <= 1 + one["option_edges"] and one["nodes"] < capped[0]["graph"]["nodes"]
     bad = subprocess.run([*base, "--split", "nope"], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "'nope'" in bad.stderr and "test_two_obstacles" in bad.stderr
     bad = subprocess.run([*base, "--out", str(saved)], capture_output=True, text=True, timeout=300)
