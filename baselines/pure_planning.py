@@ -6,9 +6,8 @@ import functools
 from pathlib import Path
 from typing import Any
 
-from slap_bench.abstractions.system import System
 from slap_bench.harness.method import Method, RunContext, evaluate_planner
-from slap_bench.planning.planner import AbstractPlanner, Episode, PlannerConfig
+from slap_bench.planning.planner import AbstractPlanner, Episode
 
 
 class PurePlanning(Method):
@@ -23,13 +22,10 @@ class PurePlanning(Method):
     def evaluate(
         self, ctx: RunContext, task_seeds: list[int], video_dir: Path | None = None, num_videos: int = 0
     ) -> list[Episode]:
-        system = ctx.eval_system()
-        planner = AbstractPlanner(system, ctx.eval_planner())
-        factory = functools.partial(_planner, config=ctx.eval_planner())
-        return evaluate_planner(planner, system, task_seeds, self.name, video_dir, num_videos, ctx.progress,
+        system, config = ctx.eval_system(), ctx.eval_planner()
+        # The factory builds one planner per worker process (a partial of the class pickles).
+        factory = functools.partial(AbstractPlanner, config=config)
+        return evaluate_planner(AbstractPlanner(system, config), system, task_seeds, self.name, video_dir,
+                                num_videos, ctx.progress,
                                 (factory, ctx.eval_system_factory or ctx.system_factory, ctx.workers),
                                 on_episode=ctx.on_episode)
-
-
-def _planner(system: System, config: PlannerConfig) -> AbstractPlanner:
-    return AbstractPlanner(system, config)

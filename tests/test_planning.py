@@ -574,7 +574,6 @@ def test_parallel_evaluation_gives_the_serial_episodes():
 
     import numpy as np
 
-    from slap_bench.baselines.pure_planning import _planner
     from slap_bench.harness.envs import ENVS
     from slap_bench.harness.method import evaluate_planner
     from slap_bench.harness.presets import PRESETS
@@ -586,7 +585,7 @@ def test_parallel_evaluation_gives_the_serial_episodes():
     seeds = [10000, 10001, 10002]
     serial = evaluate_planner(AbstractPlanner(system, config), system, seeds, "pp", progress=False)
     parallel = evaluate_planner(AbstractPlanner(system, config), system, seeds, "pp", progress=False,
-                                parallel=(functools.partial(_planner, config=config), factory, 2))
+                                parallel=(functools.partial(AbstractPlanner, config=config), factory, 2))
     assert [e.task_seed for e in parallel] == seeds
     for a, b in zip(serial, parallel, strict=True):
         assert (a.success, a.plan_length) == (b.success, b.plan_length)
