@@ -292,7 +292,7 @@ class AbstractSubgoalsBaseline(BaselineMethod):
     name = "abstract_subgoals"
     plans = True
     description = ("SLAP ablation: one PPO policy for all shortcuts, observation = object features + multi-hot target "
-                   "abstract state; planned with like SLAP's shortcuts")
+                   "abstract state; planned like SLAP's shortcuts")
     uses_shortcut_data = True
 
     def fit(self, ctx: RunContext):
@@ -378,7 +378,7 @@ class AbstractHERBaseline(BaselineMethod):
     name = "abstract_her"
     plans = True
     description = ("SLAP ablation: one SAC policy for all shortcuts with node-based HER (goals = multi-hot abstract "
-                   "target states); planned with like SLAP's shortcuts")
+                   "target states); planned like SLAP's shortcuts")
     uses_shortcut_data = True
 
     def fit(self, ctx: RunContext):
