@@ -14,9 +14,9 @@
 # with the OUT of the Abstract Subgoals run, whose shortcut data it then loads instead of making it again (~35 min
 # of collection and pruning saved); Cleanup seeds 0 and 1 (SEEDS="0 1", ~35 and ~25 min of training), the Drawer's
 # seed 0 (~90 min), each beside one other run; the Tower's seed 0 made its own data (~23 min) and trained ~90 min
-# beside one to three other runs. SOL's Drawer and Tower entries (1e6 env steps): METHODS=sol with the OUT of the
-# env's Abstract Subgoals or Abstract HER run, whose shortcut data it loads (~3.3 h and ~2 h of training beside
-# other runs).
+# beside one to three other runs. SOL's entries (1e6 env steps): METHODS=sol with the OUT of the env's Abstract
+# Subgoals or Abstract HER run, whose shortcut data it loads (~3.3 h of training on the Drawer, ~2 h on the Tower,
+# ~1.7 h on Cleanup, beside other runs).
 # Usage: bash scripts/benchmark_baselines_3d.sh [OUT] [ENV ...]   (METHODS="ppo hrl" picks methods, SEEDS="0 1" seeds)
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
