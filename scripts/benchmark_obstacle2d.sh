@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Reproduces the committed Obstacle 2D leaderboard entries: SLAP (5 training seeds, default preset) and
+# The Obstacle 2D leaderboard entries (the committed ones came from it at 26d14f4; what the current code gives
+# differs for SLAP: README, after the main table): SLAP (5 training seeds, default preset) and
 # Pure Planning on the test split and the generalization splits (SLAP's shortcuts are reused there without
 # retraining, through object substitution), certified by replay, then the leaderboard is rendered.
 # About 15-20 minutes on 2 CPU cores. Usage: bash scripts/benchmark_obstacle2d.sh [OUT]
