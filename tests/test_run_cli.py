@@ -47,9 +47,9 @@ def test_pure_planning_solves_and_counts_env_steps(smoke_run: Path) -> None:
     assert res["summary"]["success_rate"] == 1.0
 
 
-
 def test_pure_planning_in_worker_processes_gives_the_serial_episodes(smoke_run: Path, tmp_path: Path) -> None:
-    args = [a if a != "1" else "2" for a in SMOKE]  # --workers 2: each worker builds its own planner
+    assert SMOKE[-2:] == ["--workers", "1"]
+    args = [*SMOKE[:-2], "--workers", "2"]  # each worker process builds its own planner
     assert main(["--method", "pure_planning", *args, "--out", str(tmp_path), "--task-seeds", "10000", "10001",
                  "10002"]) == 0
     serial = _results(smoke_run, "pure_planning")["runs"][0]["episodes"]
@@ -58,6 +58,7 @@ def test_pure_planning_in_worker_processes_gives_the_serial_episodes(smoke_run: 
     assert [e["task_seed"] for e in parallel] == [10000, 10001, 10002]
     for a, b in zip(serial, parallel, strict=True):
         assert (a["success"], a["plan_length"], a["actions_b64"]) == (b["success"], b["plan_length"], b["actions_b64"])
+
 
 def test_slap_smoke_run_records_shortcut_pipeline(smoke_run: Path) -> None:
     res = _results(smoke_run, "slap")
