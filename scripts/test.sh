@@ -5,4 +5,6 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$root/scripts/setup.sh"
 cd "$root"
 .venv/bin/ruff check .
-exec .venv/bin/python -m pytest -q "$@"
+# One pytest worker per core (8 at most). loadscope keeps each test file on one worker, so a module fixture
+# (a smoke training shared by several tests) is built once. Extra arguments go to pytest: -n 0 runs serially.
+exec .venv/bin/python -m pytest -q -n auto --maxprocesses 8 --dist loadscope "$@"
