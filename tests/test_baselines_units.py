@@ -355,7 +355,7 @@ def test_max_log_std_bounds_the_gaussian_after_every_update() -> None:
                            max_log_std=bound)
         model = ppo_model(DummyVecEnv([lambda: gym.make("Pendulum-v1")]), cfg, 0)
         model.learn(total_timesteps=256)
-        return float(model.policy.log_std.max())
+        return float(model.policy.log_std.detach().max())
 
     assert final_log_std(None) > 0.5
     assert final_log_std(0.25) <= 0.25  # exact in float32

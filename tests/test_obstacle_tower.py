@@ -147,7 +147,7 @@ def _with_tcp_at(state: np.ndarray, pos, width: float, num_blocks: int = 4) -> n
     """The robot's joints (and controller target) set by IK so that the TCP is at ``pos``, top-down."""
     s = state.copy()
     q0 = torch.tensor([ik.Q_REST], dtype=torch.float64)
-    goal = torch.tensor([pos], dtype=torch.float64) - torch.tensor(ROBOT_BASE, dtype=torch.float64)
+    goal = torch.tensor(np.array([pos], dtype=np.float64)) - torch.tensor(ROBOT_BASE, dtype=torch.float64)
     q, ok = ik.solve_ik(q0, goal, ik.top_down_rotation(torch.zeros(1, dtype=torch.float64)), iterations=100)
     assert bool(ok[0])
     robot = 13 * (1 + num_blocks)
