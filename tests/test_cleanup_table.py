@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from panda_states import top_down_joints
 
 from slap_bench.abstractions.skills import SkillController
 from slap_bench.abstractions.structs import GroundAtom, Object, format_atoms
@@ -35,7 +36,6 @@ from slap_bench.tasks.cleanup_table.env import (
 from slap_bench.tasks.cleanup_table.system import BIN, ROBOT, TABLE, WIPER, CleanupTableSystem, _CleanupScene
 from slap_bench.tasks.obstacle_tower.env import ROBOT_BASE
 from slap_bench.tasks.obstacle_tower.system import ArmSkill, hold_action
-from slap_bench.tasks.panda import ik
 from slap_bench.tasks.panda.tool_plane import TOOL_PLANE_STEP, controller_tcp
 
 DUCK, DINO, ROBOT_TOY = (Object(n, "obj") for n in ("duck", "dinosaur", "robot_toy"))
@@ -160,15 +160,11 @@ def _with_object(state: np.ndarray, index: int, pos, yaw: float = 0.0, vel=(0.0,
 
 def _with_tcp_at(state: np.ndarray, pos, width: float, yaw: float = 0.0, num_toys: int = 3) -> np.ndarray:
     s = state.copy()
-    q0 = torch.tensor([ik.Q_REST], dtype=torch.float64)
-    goal = torch.tensor([pos], dtype=torch.float64) - torch.tensor(ROBOT_BASE, dtype=torch.float64)
-    rot = ik.top_down_rotation(torch.tensor([yaw], dtype=torch.float64))
-    q, ok = ik.solve_ik(q0, goal, rot, iterations=100)
-    assert bool(ok[0])
+    q = top_down_joints(pos, yaw)
     robot = 13 * (num_toys + 1)
-    s[robot + 13 : robot + 20] = q[0].numpy()
+    s[robot + 13 : robot + 20] = q
     s[robot + 20 : robot + 22] = width / 2
-    s[robot + 31 : robot + 38] = q[0].numpy()
+    s[robot + 31 : robot + 38] = q
     return s
 
 

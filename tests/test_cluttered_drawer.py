@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from panda_states import top_down_joints
 
 from slap_bench.abstractions.skills import SkillController
 from slap_bench.abstractions.structs import GroundAtom, Object
@@ -32,9 +33,7 @@ from slap_bench.tasks.cluttered_drawer.system import (
     fingers_fit,
     grasp_yaw,
 )
-from slap_bench.tasks.obstacle_tower.env import ROBOT_BASE
 from slap_bench.tasks.obstacle_tower.system import _Scene, hold_action
-from slap_bench.tasks.panda import ik
 
 T, B, C, D, E = (Object(n, "obj") for n in "TBCDE")
 BLOCK_Z = DRAWER_FLOOR_Z + BLOCK_HALF
@@ -83,14 +82,10 @@ def _with_block(state: np.ndarray, index: int, pos, yaw: float = 0.0) -> np.ndar
 def _with_tcp_at(state: np.ndarray, pos, width: float, yaw: float = 0.0) -> np.ndarray:
     """The robot's joints (and controller target) set by IK so that the TCP is at ``pos``, top-down."""
     s = state.copy()
-    q0 = torch.tensor([ik.Q_REST], dtype=torch.float64)
-    goal = torch.tensor(np.array([pos], dtype=np.float64)) - torch.tensor(ROBOT_BASE, dtype=torch.float64)
-    rot = ik.top_down_rotation(torch.tensor([yaw], dtype=torch.float64))
-    q, ok = ik.solve_ik(q0, goal, rot, iterations=200)
-    assert bool(ok[0])
-    s[ROBOT_ROW + 13 : ROBOT_ROW + 20] = q[0].numpy()
+    q = top_down_joints(pos, yaw, iterations=200)
+    s[ROBOT_ROW + 13 : ROBOT_ROW + 20] = q
     s[ROBOT_ROW + 20 : ROBOT_ROW + 22] = width / 2
-    s[-7:] = q[0].numpy()
+    s[-7:] = q
     return s
 
 
@@ -398,8 +393,6 @@ def test_hrl_trains_and_evaluates_on_the_drawer(tmp_path) -> None:
     """The Drawer's ``hrl`` smoke run end to end: its policy has 8 + 133 action dimensions, and evaluation maps
     them back to the same skills (a real episode within the limit, every action recorded)."""
     import json
-
-    import torch
 
     from slap_bench.harness.results import decode_actions
     from slap_bench.run import main

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from panda_states import top_down_joints
 
 from slap_bench.abstractions.skills import SkillController
 from slap_bench.abstractions.structs import GroundAtom, Object
@@ -19,7 +20,6 @@ from slap_bench.tasks.obstacle_tower.env import (
     ENV_ID,
     MAX_JOINT_DELTA,
     PAD_TOP,
-    ROBOT_BASE,
     ObstacleTowerEnv,
     sample_layout,
     state_dim_for,
@@ -35,7 +35,6 @@ from slap_bench.tasks.obstacle_tower.system import (
     free_table_spot,
     hold_action,
 )
-from slap_bench.tasks.panda import ik
 
 ROOT = Path(__file__).resolve().parents[1]
 T, B, C, D = (Object(n, "obj") for n in "TBCD")
@@ -146,14 +145,11 @@ def _with_block(state: np.ndarray, index: int, pos, yaw: float = 0.0, vel=(0.0, 
 def _with_tcp_at(state: np.ndarray, pos, width: float, num_blocks: int = 4) -> np.ndarray:
     """The robot's joints (and controller target) set by IK so that the TCP is at ``pos``, top-down."""
     s = state.copy()
-    q0 = torch.tensor([ik.Q_REST], dtype=torch.float64)
-    goal = torch.tensor(np.array([pos], dtype=np.float64)) - torch.tensor(ROBOT_BASE, dtype=torch.float64)
-    q, ok = ik.solve_ik(q0, goal, ik.top_down_rotation(torch.zeros(1, dtype=torch.float64)), iterations=100)
-    assert bool(ok[0])
+    q = top_down_joints(pos)
     robot = 13 * (1 + num_blocks)
-    s[robot + 13 : robot + 20] = q[0].numpy()
+    s[robot + 13 : robot + 20] = q
     s[robot + 20 : robot + 22] = width / 2
-    s[-7:] = q[0].numpy()
+    s[-7:] = q
     return s
 
 
