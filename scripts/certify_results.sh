@@ -2,7 +2,7 @@
 # Certifies a benchmark's results files into leaderboard entries (replaying their episodes) and validates them.
 # Usage: bash scripts/certify_results.sh OUT ENV [PRESET [METHOD...]] (default: default, slap pure_planning):
 # OUT/ENV/METHOD/PRESET/results[_<split>][.N].json -> leaderboards/ENV/METHOD-PRESET-<split>.json, taking for
-# each split the latest rerun (highest .N).
+# each split the latest rerun (highest .N); results_custom*.json (runs on --task-seeds) are left out.
 # An entry that already exists is never overwritten (git rm it first to replace it).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -21,6 +21,7 @@ for method in "${methods[@]}"; do
     if [ "$suffix" != "$name" ] && [[ "$suffix" =~ ^[0-9]+$ ]]; then base="${name%.*}"; rank="$suffix"
     else base="$name"; rank=0; fi
     split="${base#results_}"; [ "$base" = results ] && split=test
+    [ "$split" = custom ] && continue              # --task-seeds runs are not on a frozen split
     prev="${latest[$split]:-}"
     if [ -z "$prev" ] || [ "$rank" -gt "${prev%%:*}" ]; then latest[$split]="$rank:$file"; fi
   done

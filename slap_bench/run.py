@@ -4,8 +4,9 @@ Example::
 
     python -m slap_bench.run --method slap pure_planning --env obstacle2d --seed 0 --preset default
 
-Writes ``OUT/<env>/<method>/<preset>/results.json`` (``results_<split>.json`` for other splits; never
-overwriting: a new run gets ``results.1.json``)
+Writes ``OUT/<env>/<method>/<preset>/results.json`` (``results_<split>.json`` for other splits, and
+``results_custom.json`` for ``--task-seeds``, so a custom run is never taken for a rerun of the test split;
+never overwriting: a new run gets ``results.1.json``)
 with one record per episode and the run's provenance, and prints a summary table. Each episode is also
 appended to ``<seed dir>/episodes/*.jsonl`` as soon as it ends: rerunning a stopped command resumes its
 evaluation from there (``harness.episode_log``); the results' ``wall_clock_s`` then counts the last
@@ -119,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
                 _fail(parser, f"--planner: method {method_name} does not plan; it applies to: {', '.join(planning)}")
     env_spec = ENVS[args.env]
     task_seeds = list(args.task_seeds) if args.task_seeds else list(split.task_seeds)
+    custom = bool(args.task_seeds)
+    split_name = "custom" if custom else args.split  # names the results file and the episode log
     train_split = get_split(args.env, "train")
     setups = {}  # method -> (its preset, its training tasks); each method may have its own presets
     for method_name in args.method:
@@ -156,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
                 video_dir = run_dir / f"seed{seed}" / "videos" if args.video else None
                 library = getattr(method, "library_dir", None)
                 manifest = library(ctx) / "manifest.json" if library is not None else None
-                log = _episode_log(ctx.out_dir, "custom" if args.task_seeds else args.split, method_name,
+                log = _episode_log(ctx.out_dir, split_name, method_name,
                                    preset, config, args.env, dict(split.env_kwargs), train_seeds, seed, report,
                                    checkpoint_sha256(manifest), code)
                 logged = log.load()
@@ -181,18 +184,17 @@ def main(argv: list[str] | None = None) -> int:
                 for r in records:
                     per_task.setdefault(method_name, {}).setdefault(r["task_seed"], []).append(r["plan_length"])
             system = env_spec.system_factory(**dict(split.env_kwargs))()
-            custom = bool(args.task_seeds)
             results = make_submission(
                 method={"name": method_name, "description": method.description, "preset": preset.name,
                         "preset_description": preset.description, "config": config},
                 env=args.env, env_id=env_spec.env_id, env_kwargs=system.env_kwargs,
                 max_episode_steps=system.max_episode_steps,
-                split={"name": "custom" if custom else args.split,
+                split={"name": split_name,
                        "version": None if custom else split.version, "task_seeds": task_seeds},
                 train_task_seeds=train_seeds, runs=runs,
                 provenance=provenance(command, started_at, time.perf_counter() - started, code),
             )
-            name = "results.json" if args.task_seeds or args.split == "test" else f"results_{args.split}.json"
+            name = "results.json" if split_name == "test" else f"results_{split_name}.json"
             path = next_free_path(run_dir / name)
             atomic_write_json(path, results)
             written.append(path)

@@ -29,7 +29,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _results(out: Path, method: str, name: str = "results.json") -> dict:
+def _results(out: Path, method: str, name: str = "results_custom.json") -> dict:
     return json.loads((out / "obstacle2d" / method / "smoke" / name).read_text())
 
 
@@ -80,7 +80,7 @@ def test_rerun_loads_the_finished_model(runs: Path) -> None:
     stamp = policy.stat().st_mtime_ns
     assert main(["--method", "hrl_masked", *SMOKE, *TASKS, "--out", str(runs)]) == 0
     assert policy.stat().st_mtime_ns == stamp
-    first, second = _results(runs, "hrl_masked"), _results(runs, "hrl_masked", "results.1.json")
+    first, second = _results(runs, "hrl_masked"), _results(runs, "hrl_masked", "results_custom.1.json")
     assert second["runs"][0]["train"]["resumed"] is True
     assert [e["actions_sha256"] for e in first["runs"][0]["episodes"]] == \
         [e["actions_sha256"] for e in second["runs"][0]["episodes"]]

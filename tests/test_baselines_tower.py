@@ -37,7 +37,7 @@ def _run(out: Path, methods: list[str]) -> None:
 
 
 def _check(out: Path, method: str, system, replay: bool) -> dict:
-    res = json.loads((out / "obstacle_tower" / method / "smoke" / "results.json").read_text())
+    res = json.loads((out / "obstacle_tower" / method / "smoke" / "results_custom.json").read_text())
     assert res["method"]["name"] == method and res["method"]["preset"] == "smoke"
     assert res["method"]["config"]["method"] == method and res["method"]["config"]["baseline"]
     assert res["benchmark"]["max_episode_steps"] == LIMIT
@@ -113,7 +113,7 @@ def test_fast_baselines_train_and_evaluate_real_episodes(out: Path, system) -> N
     for method in FAST:
         _check(out, method, system, replay=True)
     # hrl_masked ran skills in the real env: its segments name grounded operators, not only low-level steps
-    res = json.loads((out / "obstacle_tower" / "hrl_masked" / "smoke" / "results.json").read_text())
+    res = json.loads((out / "obstacle_tower" / "hrl_masked" / "smoke" / "results_custom.json").read_text())
     labels = {s["edge"] for s in res["runs"][0]["episodes"][0]["abstract_plan"]}
     assert labels - {"low-level"}, labels
 

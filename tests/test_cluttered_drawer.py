@@ -400,7 +400,7 @@ def test_hrl_trains_and_evaluates_on_the_drawer(tmp_path) -> None:
     assert main(["--method", "hrl", "--env", "cluttered_drawer", "--preset", "smoke", "--no-progress",
                  "--workers", "1", "--task-seeds", "10000", "--out", str(tmp_path)]) == 0
     folder = tmp_path / "cluttered_drawer" / "hrl" / "smoke"
-    [run] = json.loads((folder / "results.json").read_text())["runs"]
+    [run] = json.loads((folder / "results_custom.json").read_text())["runs"]
     [episode] = run["episodes"]
     actions = decode_actions(episode["actions_b64"], 8)
     assert 0 < len(actions) == episode["executed_steps"] <= 500

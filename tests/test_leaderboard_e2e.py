@@ -45,8 +45,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     )
     assert run_main(["--method", "pure_planning", *SMOKE, "--out", str(out / "test")]) == 0
     return {
-        "slap": out / "custom" / "obstacle2d" / "slap" / "smoke" / "results.json",
-        "pure_planning": out / "custom" / "obstacle2d" / "pure_planning" / "smoke" / "results.json",
+        "slap": out / "custom" / "obstacle2d" / "slap" / "smoke" / "results_custom.json",
+        "pure_planning": out / "custom" / "obstacle2d" / "pure_planning" / "smoke" / "results_custom.json",
         "pure_planning_test": out / "test" / "obstacle2d" / "pure_planning" / "smoke" / "results.json",
         "library": out / "custom" / "obstacle2d" / "slap" / "smoke" / "seed0" / "shortcuts" / "manifest.json",
     }

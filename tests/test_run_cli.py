@@ -29,7 +29,7 @@ def smoke_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _results(out: Path, method: str, name: str = "results.json") -> dict:
+def _results(out: Path, method: str, name: str = "results_custom.json") -> dict:
     return json.loads((out / "obstacle2d" / method / "smoke" / name).read_text())
 
 
@@ -53,7 +53,7 @@ def test_pure_planning_in_worker_processes_gives_the_serial_episodes(smoke_run: 
     assert main(["--method", "pure_planning", *args, "--out", str(tmp_path), "--task-seeds", "10000", "10001",
                  "10002"]) == 0
     serial = _results(smoke_run, "pure_planning")["runs"][0]["episodes"]
-    parallel = json.loads((tmp_path / "obstacle2d" / "pure_planning" / "smoke" / "results.json").read_text())
+    parallel = json.loads((tmp_path / "obstacle2d" / "pure_planning" / "smoke" / "results_custom.json").read_text())
     parallel = parallel["runs"][0]["episodes"]
     assert [e["task_seed"] for e in parallel] == [10000, 10001, 10002]
     for a, b in zip(serial, parallel, strict=True):
@@ -81,9 +81,20 @@ def test_rerun_resumes_and_never_overwrites(smoke_run: Path) -> None:
     assert main(["--method", "slap", *SMOKE, "--out", str(smoke_run), "--task-seeds", "10000"]) == 0
     after = {sid: (library / e["policy"]).stat().st_mtime_ns for sid, e in manifest["shortcuts"].items()}
     assert before == after  # finished shortcuts were not retrained
-    second = _results(smoke_run, "slap", "results.1.json")
+    second = _results(smoke_run, "slap", "results_custom.1.json")
     assert second["runs"][0]["train"]["resumed"] is True
     assert _results(smoke_run, "slap")["protocol"]["task_seeds"] == [10000, 10001, 10002]  # first file intact
+
+
+def test_a_task_seeds_run_is_never_filed_as_the_test_split(tmp_path: Path) -> None:
+    # scripts/certify_results.sh takes the highest results.N.json as the test split's latest rerun
+    assert main(["--method", "pure_planning", *SMOKE, "--out", str(tmp_path), "--task-seeds", "10000"]) == 0
+    assert main(["--method", "pure_planning", *SMOKE, "--out", str(tmp_path)]) == 0
+    folder = tmp_path / "obstacle2d" / "pure_planning" / "smoke"
+    assert sorted(p.name for p in folder.glob("results*.json")) == ["results.json", "results_custom.json"]
+    assert _results(tmp_path, "pure_planning")["protocol"]["eval_split"] == "custom"
+    test = _results(tmp_path, "pure_planning", "results.json")["protocol"]
+    assert (test["eval_split"], len(test["task_seeds"])) == ("test", 10)
 
 
 def test_interrupted_training_resumes_missing_shortcuts(smoke_run: Path, tmp_path: Path) -> None:
@@ -249,7 +260,7 @@ def test_stopped_evaluation_resumes_from_the_episode_log(smoke_run: Path, tmp_pa
     capsys.readouterr()
     assert main([*args, "10000", "10001", "10002"]) == 0
     assert "1 of 3 episodes resumed" in capsys.readouterr().out
-    resumed = _results(tmp_path, "pure_planning", "results.1.json")["runs"][0]["episodes"]
+    resumed = _results(tmp_path, "pure_planning", "results_custom.1.json")["runs"][0]["episodes"]
     assert resumed[0] == json.loads(first)  # taken from the log, not run again
     reference = _results(smoke_run, "pure_planning")["runs"][0]["episodes"]
     assert [(e["task_seed"], e["actions_sha256"]) for e in resumed] == [
@@ -381,7 +392,7 @@ def test_planner_overrides_apply_at_evaluation_only(smoke_run: Path, tmp_path: P
 
     shutil.copytree(smoke_run / "obstacle2d", tmp_path / "obstacle2d")
     library = tmp_path / "obstacle2d" / "slap" / "smoke" / "seed0" / "shortcuts"
-    earlier = set(tmp_path.rglob("results*.json"))  # other tests may have added results.1.json
+    earlier = set(tmp_path.rglob("results*.json"))  # other tests may have added results_custom.1.json
 
     def stamps() -> dict[Path, int]:  # the data and policies (a rerun rewrites train_report.json only)
         return {p: p.stat().st_mtime_ns for p in library.rglob("*") if p.is_file() and p.name != "train_report.json"}
