@@ -613,8 +613,8 @@ def test_the_seed0_obstacle2d_library_replans_the_leaderboard_episodes() -> None
     without an expansion cap made task 10002 23 steps).
 
     The actions are compared to within float drift, not bit for bit: torch's CPU kernels differ between
-    processors, and on an AMD EPYC (AVX2) the policies' actions differ from the recorded ones by up to
-    0.005 (task 10004) while every plan stays the same."""
+    processors. The entry was made on an AMD EPYC (AVX2), where they are equal; there, the entry it replaced
+    (26d14f4, its processor not recorded) differed by up to 0.005 (task 10004) with every plan the same."""
     import json
     from pathlib import Path
 
@@ -685,13 +685,13 @@ def test_shared_shortcut_rollouts_give_the_same_episode_with_fewer_simulated_ste
     assert shared.success and shared.shortcuts_used
     assert [(s.label, s.steps) for s in shared.segments] == [(s.label, s.steps) for s in alone.segments]
     np.testing.assert_array_equal(np.asarray(shared.actions), np.asarray(alone.actions))
-    assert shared.planning_env_steps < alone.planning_env_steps / 4  # measured: 2,162 against 17,679
+    assert shared.planning_env_steps < alone.planning_env_steps / 4  # measured: 2,149 against 17,629
 
 
 def test_the_planner_compares_with_the_options_alone_from_memory() -> None:
     """``PlannerConfig.compare_options`` reaches the search, and its second search is mostly answered from
-    the memo: on Obstacle 2D test task 10000 with one expansion per node (measured on an AMD EPYC: 430
-    simulated steps, 443 with the comparison, 49 for the options alone) the plan is the same, and the
+    the memo: on Obstacle 2D test task 10000 with one expansion per node (measured on an AMD EPYC: 461
+    simulated steps, 474 with the comparison, 49 for the options alone) the plan is the same, and the
     comparison costs more steps than the capped search but fewer than it and Pure Planning together."""
     import dataclasses
     from pathlib import Path
