@@ -43,7 +43,7 @@ class SB3PPOConfig:
     # passes ~1e19 its square overflows float32 and PPO stops on NaN. Actions are clipped to the box, so a
     # std beyond e^2 only saturates them further: bounding it there changes almost nothing else.
     max_log_std: float | None = field(default=None, metadata=OMIT_IF_DEFAULT)
-    # How the n_envs envs run (slap_bench/baselines/vec_env.py): "subproc", a process each, or "batched", one
+    # How the n_envs envs run (baselines/vec_env.py): "subproc", a process each, or "batched", one
     # simulator holding them all; ``sim_backend`` (batched only) replaces the training envs' backend, e.g.
     # "physx_cuda" for the ManiSkill tasks on a GPU. Evaluation always runs on the env's benchmark backend.
     vec_env: str = field(default="subproc", metadata=OMIT_IF_DEFAULT)

@@ -27,7 +27,7 @@ actions:
 - ``repeatK``: a uniform action held for K steps (temporally extended exploration);
 - ``ou``: an Ornstein-Uhlenbeck process (``x <- 0.9 x + 0.45 N(0, 1)``, clipped to the box);
 - ``planar_<kind>`` (``planar_iid``, ``planar_repeat50``, ...): the same processes in ``[-1, 1]^2`` through
-  the Panda tasks' ``tool_plane`` action map (``slap_bench/tasks/panda/tool_plane.py``): a TCP displacement
+  the Panda tasks' ``tool_plane`` action map (``tasks/panda/tool_plane.py``): a TCP displacement
   of at most ``TOOL_PLANE_STEP`` m per step in x and y at the start state's height and yaw, turned into a
   joint-delta action of the shared box by one IK step. This asks whether shortcut policies acting in
   that map (``SlapConfig.shortcut_actions``) would let random exploration find the sweep.
@@ -36,7 +36,7 @@ actions:
 episodes, 4 envs, rollout 300, batch 100, its step budget, give-up rule and evaluation) on the shortcut from
 that state to "the first N toys in the bin, the wiper still held", from the states of all the probed tasks,
 as if pruning had kept it; ``--train-actions tool_plane`` gives that policy the Panda tasks' tool-plane
-action map (``slap_bench/tasks/panda/tool_plane.py``) instead of joint deltas. One JSON line each.
+action map (``tasks/panda/tool_plane.py``) instead of joint deltas. One JSON line each.
 """
 
 from __future__ import annotations

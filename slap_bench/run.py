@@ -72,11 +72,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"one of: {', '.join(sorted(ENVS))}")
     parser.add_argument("--preset", default="default", metavar="PRESET",
                         help="smoke | default | paper, and some baselines' own: gpu (3-D envs, physx_cuda), paper_batched "
-                             "(see slap_bench/harness/presets.py; baselines: slap_bench/baselines/presets.py)")
+                             "(see slap_bench/harness/presets.py; baselines: baselines/presets.py)")
     parser.add_argument("--seed", nargs="+", type=_seed, default=[0], metavar="S", help="training seeds")
     parser.add_argument("--split", default="test", help="evaluation split (default: test)")
     parser.add_argument("--task-seeds", nargs="+", type=_seed, default=None, metavar="T",
-                        help="evaluate on these task seeds instead of the split")
+                        help="evaluate on these task seeds instead of the split (results_custom.json)")
     parser.add_argument("--planner", nargs="+", default=[], metavar="FIELD=VALUE",
                         help="change PlannerConfig fields at evaluation only, e.g. compare_options=true (methods "
                              "that plan; the trained model is the preset's, and the results record the change)")

@@ -16,7 +16,7 @@ from slap_bench.planning.planner import Episode
 
 
 def _baselines() -> list[Method]:
-    """The learning baselines (slap_bench/baselines), each with its own presets."""
+    """The learning baselines (baselines/, installed as slap_bench.baselines), each with its own presets."""
     from slap_bench.baselines.abstract_goals import AbstractHERBaseline, AbstractSubgoalsBaseline
     from slap_bench.baselines.hrl import HRLBaseline, HRLMaskedBaseline
     from slap_bench.baselines.ppo import PPOBaseline
