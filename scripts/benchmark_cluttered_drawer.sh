@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
-# Reproduces the committed Cluttered Drawer leaderboard entries: SLAP (default preset; three training seeds
-# on the test split, about 50 min each on 2 CPU cores; seed 0 on the other splits) and Pure Planning on the
-# test split and on the clutter split (two extra blocks in the drawer; SLAP's shortcuts reused without
-# retraining, through object substitution), on two noisy-abstraction splits with per-step replanning, and a
-# video of a SLAP episode whose plan uses a learned wiggle shortcut (a blocker pushed aside without a grasp).
+# Reproduces the committed Cluttered Drawer leaderboard entries: SLAP (default preset; five training seeds
+# on the test split, 45 to 60 min each on 2 CPU cores with its evaluation; seed 0 on the other splits) and
+# Pure Planning on the test split and on the clutter split (two extra blocks in the drawer; SLAP's shortcuts
+# reused without retraining, through object substitution), on two noisy-abstraction splits with per-step
+# replanning, and a video of a SLAP episode whose plan uses a learned wiggle shortcut (a blocker pushed aside
+# without a grasp).
 # A few hours on 2 CPU cores. Usage: bash scripts/benchmark_cluttered_drawer.sh [OUT]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/bench_setup.sh"
 env=cluttered_drawer
-$py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 1 2 --workers 2 --out "$out"
+$py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 1 2 3 4 --workers 2 --out "$out"
 $py -m slap_bench.run --method slap pure_planning --env $env --preset default --seed 0 --workers 2 \
   --split test_clutter --out "$out"
 # Noisy abstractions (Blocking threshold drawn from [c1 w, c2 w] at every step): both planners replan at
