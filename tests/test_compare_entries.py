@@ -27,7 +27,7 @@ def test_an_entry_against_itself_is_the_same_in_every_episode() -> None:
     assert [row["train_seed"] for row in result["per_seed"]] == [run["train_seed"] for run in entry["runs"]]
     for row, run in zip(result["per_seed"], entry["runs"], strict=True):
         n = len(run["episodes"])
-        assert row["same_actions"] == row["same_plan_length"] == n
+        assert row["same_actions"] == row["same_plan_length"] == n and row["same_checkpoint"]
         assert row["old"] == row["new"]
         assert row["new"]["mean_plan_length"] == pytest.approx(run["summary"]["plan_length_mean"], abs=0.01)
         assert sum(row["new"]["routes"].values()) == n
@@ -43,12 +43,14 @@ def test_changed_episodes_and_missing_seeds_are_counted() -> None:
     changed["actions_sha256"] = "0" * 64
     changed["plan_length"] += 1
     new["runs"][1]["episodes"][0]["actions_sha256"] = "f" * 64  # other actions, same length
+    new["runs"][1]["checkpoint_sha256"] = "e" * 64
     old["runs"] = old["runs"][:2]
     result = compare_entries.compare(old, new)
     first, second, third = result["per_seed"][:3]
     n = len(new["runs"][0]["episodes"])
     assert (first["same_actions"], first["same_plan_length"]) == (n - 1, n - 1)
     assert (second["same_actions"], second["same_plan_length"]) == (n - 1, n)
+    assert first["same_checkpoint"] and not second["same_checkpoint"]
     assert "old" not in third and "same_actions" not in third and third["new"]["episodes"] == n
 
 
