@@ -5,8 +5,10 @@
 For each training seed of either entry: the mean plan length, successes, episodes using a shortcut, shortcut
 counts, training env steps and wall clock, the abstract routes (edge names without their arguments, and
 ``shortcut`` for every learned edge) with how many test tasks take each, and each task's plan length. For a
-seed in both entries, also whether its trained model is the same (``checkpoint_sha256``) and how many of its
-episodes have the same actions (``actions_sha256``) and the same plan length in both. Both entries are read as
+seed in both entries, also whether its learned policies are the same (each shortcut's ``policy_sha256`` in the
+training report; the run's ``checkpoint_sha256`` hashes a manifest that also records training wall clock, so it
+differs between two trainings of the same weights) and how many of its episodes have the same actions
+(``actions_sha256``) and the same plan length in both. Both entries are read as
 untrusted JSON (nothing is unpickled) and must be of the same env and test tasks. Prints the comparison as
 JSON, or writes it to ``--out`` (a new file; never overwritten).
 """
@@ -47,6 +49,12 @@ def seed_summary(run: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def policy_sha256s(run: dict[str, Any]) -> dict[str, str]:
+    """``{shortcut id: policy sha256}`` from a run's training report; empty for a method without policies."""
+    shortcuts = (run.get("train") or {}).get("shortcuts") or []
+    return {s["id"]: s["policy_sha256"] for s in shortcuts if s.get("policy_sha256")}
+
+
 def _entry_header(entry: dict[str, Any]) -> dict[str, Any]:
     prov = entry.get("provenance", {})
     return {"method": entry["method"]["name"], "preset": entry["method"].get("preset"),
@@ -71,7 +79,8 @@ def compare(old: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
         if seed in old_runs and seed in new_runs:
             before = {e["task_seed"]: e for e in old_runs[seed]["episodes"]}
             pairs = [(before[e["task_seed"]], e) for e in new_runs[seed]["episodes"] if e["task_seed"] in before]
-            row["same_checkpoint"] = old_runs[seed].get("checkpoint_sha256") == new_runs[seed].get("checkpoint_sha256")
+            policies = policy_sha256s(old_runs[seed]), policy_sha256s(new_runs[seed])
+            row["same_policies"] = policies[0] == policies[1] if any(policies) else None
             row["same_actions"] = sum(a["actions_sha256"] == b["actions_sha256"] for a, b in pairs)
             row["same_plan_length"] = sum(a["plan_length"] == b["plan_length"] for a, b in pairs)
         per_seed.append(row)

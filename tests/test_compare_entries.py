@@ -27,7 +27,7 @@ def test_an_entry_against_itself_is_the_same_in_every_episode() -> None:
     assert [row["train_seed"] for row in result["per_seed"]] == [run["train_seed"] for run in entry["runs"]]
     for row, run in zip(result["per_seed"], entry["runs"], strict=True):
         n = len(run["episodes"])
-        assert row["same_actions"] == row["same_plan_length"] == n and row["same_checkpoint"]
+        assert row["same_actions"] == row["same_plan_length"] == n and row["same_policies"]
         assert row["old"] == row["new"]
         assert row["new"]["mean_plan_length"] == pytest.approx(run["summary"]["plan_length_mean"], abs=0.01)
         assert sum(row["new"]["routes"].values()) == n
@@ -43,14 +43,14 @@ def test_changed_episodes_and_missing_seeds_are_counted() -> None:
     changed["actions_sha256"] = "0" * 64
     changed["plan_length"] += 1
     new["runs"][1]["episodes"][0]["actions_sha256"] = "f" * 64  # other actions, same length
-    new["runs"][1]["checkpoint_sha256"] = "e" * 64
+    new["runs"][1]["train"]["shortcuts"][0]["policy_sha256"] = "e" * 64
     old["runs"] = old["runs"][:2]
     result = compare_entries.compare(old, new)
     first, second, third = result["per_seed"][:3]
     n = len(new["runs"][0]["episodes"])
     assert (first["same_actions"], first["same_plan_length"]) == (n - 1, n - 1)
     assert (second["same_actions"], second["same_plan_length"]) == (n - 1, n)
-    assert first["same_checkpoint"] and not second["same_checkpoint"]
+    assert first["same_policies"] and not second["same_policies"]
     assert "old" not in third and "same_actions" not in third and third["new"]["episodes"] == n
 
 
@@ -60,6 +60,8 @@ def test_pure_planning_routes_have_no_shortcut() -> None:
     assert new["episodes_using_shortcuts"] == 0
     assert not any("shortcut" in r for r in new["routes"])
     assert result["old"]["method"] == "slap" and result["new"]["method"] == "pure_planning"
+    planning = _entry("pure_planning-default-test.json")
+    assert compare_entries.compare(planning, planning)["per_seed"][0]["same_policies"] is None  # no policies
 
 
 def test_the_cli_writes_a_new_file_and_refuses_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
