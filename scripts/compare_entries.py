@@ -2,15 +2,15 @@
 
     python scripts/compare_entries.py OLD.json NEW.json [--out measurements/F.json]
 
-For each training seed of either entry: the mean plan length, successes, episodes using a shortcut, shortcut
-counts, training env steps and wall clock, the abstract routes (edge names without their arguments, and
-``shortcut`` for every learned edge) with how many test tasks take each, and each task's plan length. For a
-seed in both entries, also whether its learned policies are the same (each shortcut's ``policy_sha256`` in the
-training report; the run's ``checkpoint_sha256`` hashes a manifest that also records training wall clock, so it
-differs between two trainings of the same weights) and how many of its episodes have the same actions
-(``actions_sha256``) and the same plan length in both. Both entries are read as
-untrusted JSON (nothing is unpickled) and must be of the same env and test tasks. Prints the comparison as
-JSON, or writes it to ``--out`` (a new file; never overwritten).
+For each training seed of either entry: the mean plan length (over all episodes, as the leaderboard counts it),
+successes, episodes using a shortcut, shortcut counts, training env steps and wall clock, the abstract routes
+(edge names without their arguments, and ``shortcut`` for every learned edge) with how many test tasks take
+each, and each task's plan length. For a seed in both entries, also whether its learned policies are the same
+(each shortcut's ``policy_sha256`` in the training report; the run's ``checkpoint_sha256`` hashes a manifest
+that also records training wall clock, so it differs between two trainings of the same weights) and how many
+of its episodes have the same actions (``actions_sha256``) and the same plan length in both. Both entries are
+read as untrusted JSON (nothing is unpickled) and must be of the same env and test tasks. Prints the
+comparison as JSON, or writes it to ``--out`` (a new file; never overwritten).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from slap_bench.harness.results import summarize
 from slap_bench.io import atomic_write_json
 from slap_bench.leaderboard.loading import LoadError, load_json
 
@@ -34,13 +35,13 @@ def route(episode: dict[str, Any]) -> str:
 def seed_summary(run: dict[str, Any]) -> dict[str, Any]:
     """One training seed's figures, from one ``runs[i]`` of an entry."""
     episodes = run["episodes"]
-    lengths = [e["plan_length"] for e in episodes if e["success"]]
+    summary = summarize(episodes)  # the harness's own figures, recomputed (an entry's run summary is ignored)
     return {
         "train_seed": run["train_seed"],
-        "mean_plan_length": round(sum(lengths) / len(lengths), 2) if lengths else None,
+        "mean_plan_length": round(summary["plan_length_mean"], 2) if episodes else None,
         "successes": sum(bool(e["success"]) for e in episodes),
-        "episodes": len(episodes),
-        "episodes_using_shortcuts": sum(bool(e.get("shortcuts_used")) for e in episodes),
+        "episodes": summary["episodes"],
+        "episodes_using_shortcuts": summary.get("episodes_using_shortcuts", 0),
         "shortcut_counts": run.get("shortcut_counts"),
         "train_env_steps": run.get("train_env_steps"),
         "train_wall_clock_s": run.get("train_wall_clock_s"),
