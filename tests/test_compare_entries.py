@@ -80,3 +80,14 @@ def test_the_cli_writes_a_new_file_and_refuses_bad_input(tmp_path: Path, capsys:
     bare.write_text('{"runs": []}')
     with pytest.raises(SystemExit, match="missing 'benchmark'"):
         compare_entries.main([str(bare), str(bare)])
+
+
+def test_a_failed_episode_counts_in_the_mean_as_the_leaderboard_counts_it() -> None:
+    entry = _entry()
+    failed = copy.deepcopy(entry)
+    episode = failed["runs"][0]["episodes"][0]
+    episode["success"], episode["plan_length"] = False, 500
+    row = compare_entries.compare(entry, failed)["per_seed"][0]
+    lengths = [e["plan_length"] for e in failed["runs"][0]["episodes"]]
+    assert row["new"]["successes"] == row["old"]["successes"] - 1
+    assert row["new"]["mean_plan_length"] == pytest.approx(sum(lengths) / len(lengths), abs=0.01)
