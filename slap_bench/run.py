@@ -25,8 +25,8 @@ from typing import Any
 
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.episode_log import EpisodeLog, fingerprint
-from slap_bench.harness.method import RunContext
-from slap_bench.harness.methods import METHODS
+from slap_bench.harness.method import Method, RunContext
+from slap_bench.harness.methods import METHODS, get_method, method_card
 from slap_bench.harness.presets import PRESETS
 from slap_bench.harness.results import (
     checkpoint_sha256,
@@ -66,8 +66,9 @@ def _positive(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m slap_bench.run", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--method", nargs="+", required=True, choices=sorted(METHODS), metavar="METHOD",
-                        help=f"one or more of: {', '.join(sorted(METHODS))}")
+    parser.add_argument("--method", nargs="+", required=True, metavar="METHOD",
+                        help=f"one or more of: {', '.join(sorted(METHODS))}, or a method of your own as "
+                             "module:ClassName (docs/adding_a_method.md)")
     parser.add_argument("--env", required=True, choices=sorted(ENVS), metavar="ENV",
                         help=f"one of: {', '.join(sorted(ENVS))}")
     parser.add_argument("--preset", default="default", metavar="PRESET",
@@ -96,8 +97,17 @@ def _fail(parser: argparse.ArgumentParser, message: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    for method_name in args.method:
-        valid = _presets(METHODS[method_name], args.env)
+    methods: dict[str, Method] = {}  # by name (a method of your own is given as module:ClassName)
+    for spec in args.method:
+        try:
+            method = get_method(spec)
+        except ValueError as exc:
+            _fail(parser, f"argument --method: {exc}")
+        if method.name in methods:
+            _fail(parser, f"method {method.name!r} is given twice in --method {args.method}")
+        methods[method.name] = method
+    for method_name, method in methods.items():
+        valid = _presets(method, args.env)
         if args.preset not in valid:
             owner = "" if valid is PRESETS[args.env] else f" of method {method_name}"
             _fail(parser, f"unknown preset {args.preset!r} for env {args.env}{owner}; valid presets: {sorted(valid)}")
@@ -115,8 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         _fail(parser, f"--planner: {exc}")
     if planner_overrides:
         planning = sorted(name for name, m in METHODS.items() if m.plans)
-        for method_name in args.method:
-            if not METHODS[method_name].plans:
+        for method_name, method in methods.items():
+            if not method.plans:
                 _fail(parser, f"--planner: method {method_name} does not plan; it applies to: {', '.join(planning)}")
     env_spec = ENVS[args.env]
     task_seeds = list(args.task_seeds) if args.task_seeds else list(split.task_seeds)
@@ -124,8 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     split_name = "custom" if custom else args.split  # names the results file and the episode log
     train_split = get_split(args.env, "train")
     setups = {}  # method -> (its preset, its training tasks); each method may have its own presets
-    for method_name in args.method:
-        preset = _presets(METHODS[method_name], args.env)[args.preset]
+    for method_name, method in methods.items():
+        preset = _presets(method, args.env)[args.preset]
         train_seeds = list(train_split.task_seeds[: preset.num_train_tasks])
         if set(task_seeds) & set(train_seeds):
             _fail(parser, f"task seeds {sorted(set(task_seeds) & set(train_seeds))} are training tasks; "
@@ -140,8 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     per_task: dict[str, dict[int, list[int]]] = {}
     written = []
     try:
-        for method_name in args.method:
-            method = METHODS[method_name]
+        for method_name, method in methods.items():
             preset, train_seeds = setups[method_name]
             config = _config(preset, planner_overrides)
             started_at, started = dt.datetime.now(dt.timezone.utc), time.perf_counter()
@@ -193,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
                        "version": None if custom else split.version, "task_seeds": task_seeds},
                 train_task_seeds=train_seeds, runs=runs,
                 provenance=provenance(command, started_at, time.perf_counter() - started, code),
+                card=method_card(method),
             )
             name = "results.json" if split_name == "test" else f"results_{split_name}.json"
             path = next_free_path(run_dir / name)

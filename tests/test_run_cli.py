@@ -137,7 +137,7 @@ def test_corrupt_checkpoint_is_reported_and_kept(smoke_run: Path, tmp_path: Path
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--method", "nope", "--env", "obstacle2d"], "invalid choice: 'nope'"),
+        (["--method", "nope", "--env", "obstacle2d"], "unknown method 'nope'; valid methods: "),
         (["--method", "slap", "--env", "mars"], "invalid choice: 'mars'"),
         (["--method", "slap", "--env", "obstacle2d", "--preset", "huge"], "unknown preset 'huge'"),
         (["--method", "slap", "--env", "obstacle2d", "--seed", "-1"], "invalid seed -1"),

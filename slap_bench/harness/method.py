@@ -11,8 +11,9 @@ from typing import Any
 from tqdm.auto import tqdm
 
 from slap_bench.abstractions.system import System
-from slap_bench.harness.presets import Preset
+from slap_bench.harness.presets import MethodPreset, Preset
 from slap_bench.harness.video import VideoRecorder
+from slap_bench.leaderboard.registry import MethodCard
 from slap_bench.planning.planner import AbstractPlanner, Episode, PlannerConfig
 
 
@@ -22,7 +23,7 @@ class RunContext:
     distribution); evaluation uses ``eval_system_factory`` (the split's env kwargs, e.g. more objects)."""
 
     env_name: str
-    preset: Preset
+    preset: Preset | MethodPreset
     system_factory: Callable[[], System]
     train_seeds: list[int]
     seed: int
@@ -45,10 +46,21 @@ class RunContext:
 
 
 class Method(ABC):
+    """A method under the harness (``python -m slap_bench.run --method``).
+
+    ``train`` runs once per training seed (``ctx.seed``; once in all if ``needs_training`` is false) and
+    loads what an earlier call left under ``ctx.out_dir`` instead of training again; ``evaluate`` plays one
+    episode per task seed. A method may define ``presets(env) -> dict[str, Preset | MethodPreset]`` (its
+    own hyperparameters per env); without it, it runs with SLAP's presets of the env.
+    """
+
     name: str
     needs_training: bool = True
     description: str = ""
     plans: bool = False  # evaluates with the abstract planner (ctx.eval_planner()), so --planner applies
+    # The leaderboard card (display name, variant, inputs used, hence the track) of a method that is not
+    # registered in slap_bench/leaderboard/registry.py: a method of your own (docs/adding_a_method.md).
+    card: MethodCard | None = None
 
     @abstractmethod
     def train(self, ctx: RunContext) -> dict[str, Any]:

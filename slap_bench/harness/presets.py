@@ -3,8 +3,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
+from slap_bench.io import plain
 from slap_bench.planning.planner import PlannerConfig
 from slap_bench.shortcuts.pruning import PruningConfig
 from slap_bench.shortcuts.training import PPOConfig
@@ -17,6 +19,23 @@ class Preset:
     description: str
     slap: SlapConfig
     num_train_tasks: int
+
+
+@dataclass(frozen=True)
+class MethodPreset:
+    """A preset of a method with its own configuration (a method of your own: docs/adding_a_method.md).
+
+    ``config`` is plain data (numbers, strings, lists, dicts, dataclasses); the results file records it
+    verbatim beside ``num_train_tasks``, the number of the split's training tasks the method may use."""
+
+    name: str
+    description: str
+    num_train_tasks: int = 0
+    config: dict[str, Any] = field(default_factory=dict)
+
+    def record(self) -> dict[str, Any]:
+        """What the results file records as the method's config."""
+        return {"num_train_tasks": self.num_train_tasks, **plain(self.config)}
 
 
 def _obstacle2d() -> dict[str, Preset]:

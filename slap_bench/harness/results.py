@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from slap_bench.harness.splits import seeds_sha256
+from slap_bench.leaderboard.registry import BENCHMARK_ENVS, METHOD_CARDS, MethodCard
 from slap_bench.machine import hardware, package_versions
 from slap_bench.planning.planner import Episode
 
@@ -181,17 +182,16 @@ def make_submission(
     runs: list[dict[str, Any]],
     provenance: dict[str, Any],
     episodes_per_task: int = 1,
+    card: MethodCard | None = None,
 ) -> dict[str, Any]:
     """A leaderboard submission (schema 1.0) of one method on one env and eval split.
 
     ``method``: name, description, preset, preset_description, config. ``split``: name, version (None for
-    custom seeds) and task_seeds. Track metadata (uses, variant, sim backend) comes from
-    :mod:`slap_bench.leaderboard.registry`; an unregistered method or env gets nulls there, which the
-    schema rejects, so the file is kept but is not a valid submission until they are filled in.
+    custom seeds) and task_seeds. Track metadata (uses, variant, sim backend) comes from ``card`` (a method
+    of your own) or :mod:`slap_bench.leaderboard.registry`; a method or env with neither gets nulls there,
+    which the schema rejects, so the file is kept but is not a valid submission until they are filled in.
     """
-    from slap_bench.leaderboard.registry import BENCHMARK_ENVS, METHOD_CARDS
-
-    card = METHOD_CARDS.get(method["name"])
+    card = card if card is not None else METHOD_CARDS.get(method["name"])
     bench_env = BENCHMARK_ENVS.get(env)
     if card is not None and not card.uses["abstractions"]:
         # a method without abstractions has no abstract plan: its episode is one stretch of its own policy

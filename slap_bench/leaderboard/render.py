@@ -408,6 +408,8 @@ plan and the shortcuts used. `validate` checks the schema and then the rules lis
 `slap_bench/leaderboard/validate.py` (frozen task seeds and their hash, episode counts, plan-length bounds,
 action hashes, unique training seeds, track rules); it exits 0 only if every file is valid. `certify`
 re-executes a seeded sample of episodes on the CPU and records the result, bound to the file's content hash.
+A method of your own runs under the same harness as `--method module:ClassName`, with its inputs declared
+in a card that sets its track: [`docs/adding_a_method.md`](../docs/adding_a_method.md).
 
 ## Tracks
 

@@ -20,7 +20,9 @@ SCHEMA_ID = "urn:slap-bench:leaderboard:submission:1.0"
 
 Sha256 = Annotated[str, Field(pattern=r"^[0-9a-f]{64}$", description="lower-case hex sha256")]
 Commit = Annotated[str, Field(pattern=r"^[0-9a-f]{40}$", description="full git commit hash")]
-Slug = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_\-]{0,63}$")]
+#: names of methods, variants, presets and envs
+SLUG_PATTERN = r"^[a-z0-9][a-z0-9_\-]{0,63}$"
+Slug = Annotated[str, Field(pattern=SLUG_PATTERN)]
 Count = Annotated[int, Field(ge=0)]
 Seconds = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 
