@@ -9,7 +9,7 @@ from typing import Any
 
 from slap_bench.baselines.common import ModelStore, TrainingCheckpoint, fingerprint
 from slap_bench.harness.method import Method, RunContext
-from slap_bench.harness.presets import Preset
+from slap_bench.harness.presets import MethodPreset, Preset
 from slap_bench.io import plain
 from slap_bench.planning.planner import Episode
 
@@ -18,13 +18,14 @@ class BaselineMethod(Method):
     """A baseline with its own presets (``smoke``, ``default``, ``paper``; see :mod:`slap_bench.baselines.presets`)
     and a model under ``ctx.out_dir / "model"`` that a rerun loads instead of retraining.
 
-    Subclasses implement :meth:`fit` (train from scratch, return ``(tensors, report, meta)``), :meth:`load`
-    (rebuild the policy from the store) and :meth:`rollout` (evaluation episodes).
+    Subclasses implement :meth:`fit` (train from scratch, return ``(tensors, report, meta)``) and
+    :meth:`rollout` (rebuild the policy from the store, play the evaluation episodes). A method of your own
+    (docs/adding_a_method.md) also overrides :meth:`presets`, returning ``MethodPreset``s.
     """
 
     uses_shortcut_data = False
 
-    def presets(self, env: str) -> dict[str, Preset]:
+    def presets(self, env: str) -> dict[str, Preset | MethodPreset]:
         from slap_bench.baselines.presets import baseline_presets
 
         return baseline_presets(self.name, env)
@@ -33,8 +34,10 @@ class BaselineMethod(Method):
         return ctx.out_dir / "model"
 
     def config(self, ctx: RunContext) -> Any:
+        """The preset's method config: a baseline preset of this method, or a ``MethodPreset``'s ``config``."""
         config = getattr(ctx.preset, "config", None)
-        if getattr(ctx.preset, "method", None) != self.name or config is None:
+        owner = self.name if isinstance(ctx.preset, MethodPreset) else getattr(ctx.preset, "method", None)
+        if owner != self.name or config is None:
             raise ValueError(f"preset {ctx.preset.name!r} is not a {self.name} preset; use {self.name}'s presets")
         return config
 

@@ -60,15 +60,16 @@ class NotAMethod:
 
 @pytest.fixture
 def plugins(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    """A folder holding ``my_method.py`` (the page's code, verbatim) and ``bad_methods.py``, on sys.path."""
+    """A folder holding the page's two examples, verbatim, and ``bad_methods.py``, on sys.path."""
     blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
-    assert blocks, f"{DOC} has no python code block"
+    assert len(blocks) == 2, f"{DOC} should have two python code blocks (the two examples)"
     folder = tmp_path / "plugins"
     folder.mkdir()
     (folder / "my_method.py").write_text(blocks[0])
+    (folder / "planner_cloning.py").write_text(blocks[1])
     (folder / "bad_methods.py").write_text(BAD_METHODS)
     monkeypatch.syspath_prepend(str(folder))
-    for module in ("my_method", "bad_methods"):
+    for module in ("my_method", "planner_cloning", "bad_methods"):
         monkeypatch.delitem(sys.modules, module, raising=False)
     return folder
 
@@ -107,6 +108,48 @@ def test_documented_method_writes_a_valid_certified_submission(plugins: Path, tm
     again = json.loads(path.with_name("results.1.json").read_text())
     assert [e["actions_sha256"] for e in again["runs"][0]["episodes"]] == [
         e["actions_sha256"] for e in run["episodes"]]
+
+
+def test_documented_trained_method_trains_resumes_and_refuses_other_settings(
+        plugins: Path, tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "runs"
+    argv = ["--method", "planner_cloning:PlannerCloning", "--env", "obstacle2d", "--preset", "smoke",
+            "--seed", "0", "1", "--out", str(out), "--no-progress"]
+    assert run_main(argv) == 0
+    path = out / "obstacle2d" / "planner_cloning" / "smoke" / "results.json"
+    report = validate_file(path)
+    assert report.valid, [str(e) for e in report.errors]
+    data = json.loads(path.read_text())
+    assert derive_track(data["method"]["uses"]) == "demonstrations"
+    assert data["method"]["config"] == {"num_train_tasks": 2, "gradient_steps": 1000, "hidden": 64, "lr": 1e-3}
+    assert [r["train_seed"] for r in data["runs"]] == [0, 1]
+    for run in data["runs"]:
+        train = run["train"]
+        assert train["resumed"] is False and run["checkpoint_sha256"] is not None
+        # the planner's simulation and the two executed demonstrations (about 30 steps each on Obstacle 2D)
+        assert run["train_env_steps"] == train["env_steps"] > train["demonstration_steps"] > 40
+        assert train["loss"]["last"] < 0.5 * train["loss"]["first"]
+    assert data["runs"][0]["checkpoint_sha256"] != data["runs"][1]["checkpoint_sha256"]  # seeded inits
+    assert certify(data, sample=4).passed
+
+    # A rerun loads both models (no training) and plays the same episodes.
+    capsys.readouterr()
+    assert run_main(argv) == 0
+    again = json.loads(path.with_name("results.1.json").read_text())
+    assert [r["train"]["resumed"] for r in again["runs"]] == [True, True]
+    assert [r["checkpoint_sha256"] for r in again["runs"]] == [r["checkpoint_sha256"] for r in data["runs"]]
+
+    # Other settings in the same folder: refused, naming the folder; the trained model is left as it was.
+    model = out / "obstacle2d" / "planner_cloning" / "smoke" / "seed0" / "model"
+    before = {f: f.read_bytes() for f in model.iterdir()}
+    from planner_cloning import MethodPreset, PlannerCloning
+
+    changed = {"smoke": MethodPreset("smoke", "fewer steps", 2, {"gradient_steps": 100, "hidden": 64, "lr": 1e-3})}
+    monkeypatch.setattr(PlannerCloning, "presets", lambda self, env: changed)
+    capsys.readouterr()
+    assert run_main(argv) == 2
+    assert f"{model} holds a planner_cloning model made with other settings" in capsys.readouterr().err
+    assert before == {f: f.read_bytes() for f in model.iterdir()}
 
 
 def test_documented_command_imports_from_the_current_folder(plugins: Path, tmp_path: Path) -> None:

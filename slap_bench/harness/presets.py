@@ -25,13 +25,14 @@ class Preset:
 class MethodPreset:
     """A preset of a method with its own configuration (a method of your own: docs/adding_a_method.md).
 
-    ``config`` is plain data (numbers, strings, lists, dicts, dataclasses); the results file records it
-    verbatim beside ``num_train_tasks``, the number of the split's training tasks the method may use."""
+    ``config`` is a dict or a dataclass of plain data (numbers, strings, lists, dicts); the results file
+    records it verbatim beside ``num_train_tasks``, how many of the env's frozen training tasks the method
+    gets (``RunContext.train_seeds``)."""
 
     name: str
     description: str
     num_train_tasks: int = 0
-    config: dict[str, Any] = field(default_factory=dict)
+    config: Any = field(default_factory=dict)
 
     def record(self) -> dict[str, Any]:
         """What the results file records as the method's config."""
