@@ -37,7 +37,7 @@ from slap_bench.harness.results import (
     provenance,
     run_record,
 )
-from slap_bench.harness.splits import get_split
+from slap_bench.harness.splits import SPLITS, get_split
 from slap_bench.io import CorruptFileError, atomic_write_json, plain
 from slap_bench.planning.planner import parse_planner_overrides
 
@@ -66,11 +66,10 @@ def _positive(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m slap_bench.run", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--method", nargs="+", required=True, metavar="METHOD",
+    parser.add_argument("--method", nargs="+", metavar="METHOD",
                         help=f"one or more of: {', '.join(sorted(METHODS))}, or a method of your own as "
                              "module:ClassName (docs/adding_a_method.md)")
-    parser.add_argument("--env", required=True, choices=sorted(ENVS), metavar="ENV",
-                        help=f"one of: {', '.join(sorted(ENVS))}")
+    parser.add_argument("--env", choices=sorted(ENVS), metavar="ENV", help=f"one of: {', '.join(sorted(ENVS))}")
     parser.add_argument("--preset", default="default", metavar="PRESET",
                         help="smoke | default | paper, and some baselines' own: gpu (3-D envs, physx_cuda), paper_batched "
                              "(see slap_bench/harness/presets.py; baselines: baselines/presets.py)")
@@ -85,6 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--workers", type=_positive, default=2, help="parallel processes for shortcut training and planner evaluation")
     parser.add_argument("--video", type=int, default=0, metavar="N", help="record the first N episodes to MP4")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--list", action="store_true",
+                        help="list the methods (with their leaderboard track), the envs with their splits, and each "
+                             "method's presets on --env (or on every env), then exit")
     return parser
 
 
@@ -97,6 +99,12 @@ def _fail(parser: argparse.ArgumentParser, message: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.list:
+        print(listing(args.env))
+        return 0
+    missing = [flag for flag, value in (("--method", args.method), ("--env", args.env)) if not value]
+    if missing:
+        _fail(parser, f"the following arguments are required: {', '.join(missing)} (--list shows the choices)")
     methods: dict[str, Method] = {}  # by name (a method of your own is given as module:ClassName)
     for spec in args.method:
         try:
@@ -216,6 +224,38 @@ def main(argv: list[str] | None = None) -> int:
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+def listing(env: str | None = None) -> str:
+    """What ``--list`` prints: methods with their track, envs with their splits, and presets per method on
+    ``env`` (every env if None)."""
+    from slap_bench.leaderboard.registry import BENCHMARK_ENVS, derive_track
+
+    envs = [env] if env else sorted(ENVS)
+    lines = ["methods (leaderboard track):"]
+    for name in sorted(METHODS):
+        card = method_card(METHODS[name])
+        lines.append(f"  {name:<18} {card.display_name if card else name} ({derive_track(card.uses) if card else '-'})")
+    lines.append("  module:ClassName   a method of your own (docs/adding_a_method.md)")
+    lines.append("envs (splits: tasks):")
+    for name in envs:
+        bench = BENCHMARK_ENVS.get(name)
+        title = f"{bench.display_name}, max {bench.max_episode_steps} steps" if bench else ENVS[name].env_id
+        splits = ", ".join(f"{s}: {len(get_split(name, s).task_seeds)}" for s in sorted(SPLITS[name]))
+        lines.append(f"  {name:<18} {title}; {splits}")
+    presets = {(m, e): set(_presets(METHODS[m], e)) for m in METHODS for e in envs}
+    common = set.intersection(*presets.values())
+    order = {"smoke": 0, "default": 1, "paper": 2}
+    lines.append(f"presets: {', '.join(sorted(common, key=lambda p: (order.get(p, 3), p)))} for every method"
+                 f"{' on ' + env if env else ''}; besides:")
+    for method_name in sorted(METHODS):
+        extra: dict[str, list[str]] = {}
+        for e in envs:
+            for preset in sorted(presets[method_name, e] - common):
+                extra.setdefault(preset, []).append(e)
+        if extra:
+            lines.append(f"  {method_name:<18} " + "; ".join(f"{p} on {', '.join(es)}" for p, es in extra.items()))
+    return "\n".join(lines)
 
 
 def _shortcut_counts(report: dict[str, Any], records: list[dict[str, Any]]) -> dict[str, int] | None:

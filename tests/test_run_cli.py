@@ -146,6 +146,9 @@ def test_corrupt_checkpoint_is_reported_and_kept(smoke_run: Path, tmp_path: Path
         (["--method", "slap", "--env", "obstacle2d", "--split", "mystery"], "unknown split 'mystery'"),
         (["--method", "slap", "--env", "obstacle2d", "--task-seeds", "0"], "are training tasks"),
         (["--method", "slap", "--env", "obstacle2d", "--workers", "0"], "expected a positive integer"),
+        (["--env", "obstacle2d"], "the following arguments are required: --method (--list shows the choices)"),
+        (["--method", "slap"], "the following arguments are required: --env"),
+        (["--method", "slap", "slap", "--env", "obstacle2d"], "method 'slap' is given twice"),
         (["--method", "slap", "--env", "obstacle2d", "--planner", "cap=2"], "bad planner override 'cap=2'"),
         (["--method", "slap", "ppo", "--env", "obstacle2d", "--planner", "compare_options=true"],
          "method ppo does not plan; it applies to: abstract_her, abstract_subgoals, pure_planning, slap"),
@@ -156,6 +159,22 @@ def test_bad_input_exits_2_with_a_clear_message(args: list[str], message: str, t
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr
     assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_list_shows_methods_tracks_envs_splits_and_presets(capsys: pytest.CaptureFixture) -> None:
+    from slap_bench.harness.envs import ENVS
+    from slap_bench.harness.methods import METHODS
+
+    assert main(["--list"]) == 0
+    out = capsys.readouterr().out
+    assert all(f"  {name} " in out for name in [*METHODS, *ENVS])
+    assert "  slap               SLAP (planning-with-skills)" in out and "PPO (no-abstractions)" in out
+    assert "test_two_obstacles: 10" in out and "module:ClassName" in out
+    assert "presets: smoke, default, paper for every method; besides:" in out
+    assert "paper_batched on obstacle2d" in out and "gpu on cleanup_table, cluttered_drawer, obstacle_tower" in out
+    assert main(["--list", "--env", "obstacle2d"]) == 0
+    out = capsys.readouterr().out
+    assert "obstacle_tower" not in out and "  ppo                paper_batched on obstacle2d" in out
 
 
 def test_bad_choice_lists_valid_choices(tmp_path: Path) -> None:
