@@ -39,6 +39,7 @@ from slap_bench.harness.results import (
 )
 from slap_bench.harness.splits import SPLITS, get_split
 from slap_bench.io import CorruptFileError, atomic_write_json, plain
+from slap_bench.leaderboard.registry import BENCHMARK_ENVS, derive_track
 from slap_bench.planning.planner import parse_planner_overrides
 
 EXIT_BAD_INPUT = 2
@@ -229,8 +230,6 @@ def main(argv: list[str] | None = None) -> int:
 def listing(env: str | None = None) -> str:
     """What ``--list`` prints: methods with their track, envs with their splits, and presets per method on
     ``env`` (every env if None)."""
-    from slap_bench.leaderboard.registry import BENCHMARK_ENVS, derive_track
-
     envs = [env] if env else sorted(ENVS)
     lines = ["methods (leaderboard track):"]
     for name in sorted(METHODS):
