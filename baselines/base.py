@@ -57,7 +57,9 @@ class BaselineMethod(Method):
         ctx.out_dir.mkdir(parents=True, exist_ok=True)
         started = time.perf_counter()
         tensors, report, meta = self.fit(ctx)
-        report.setdefault("wall_clock_s", {})["train"] = round(time.perf_counter() - started, 2)
+        # A resumed run's training time includes the processes before its checkpoint (as its curves' clock does).
+        before = float(report.get("resumed_from_wall_clock_s", 0.0))
+        report.setdefault("wall_clock_s", {})["train"] = round(before + time.perf_counter() - started, 2)
         report["resumed"] = False
         store.save(tensors, report, meta)
         self.checkpoint(ctx).clear()

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -204,9 +205,14 @@ def test_stopped_training_resumes_from_its_checkpoint(tmp_path: Path, monkeypatc
     if "replay_buffer" in saved or method_name.endswith("her"):  # SAC: the replay buffer travels along
         assert saved["replay_buffer"]["rows"] == saved["env_steps"] and "ent_coef" in saved["optimizers"]
     monkeypatch.setattr(env_class, attr, step)
+    saved["curves"]["wall_clock_s"] = 1e4  # as if the stopped process had trained for hours
+    checkpoint.save(saved)
+    started = time.perf_counter()
     report = method.train(ctx)
+    resumed_process_s = time.perf_counter() - started
     assert report["resumed_from_env_steps"] == saved["env_steps"]
-    assert report["resumed_from_wall_clock_s"] == round(saved["curves"]["wall_clock_s"], 2) > 0
+    assert report["resumed_from_wall_clock_s"] == 1e4
+    assert 1e4 < report["wall_clock_s"]["train"] <= 1e4 + resumed_process_s + 0.01  # both processes' time
     trained = report["env_steps"]["train"]
     assert trained > stop and (abstract or trained >= budget)
     assert not checkpoint.path.exists() and method.store(ctx).finished()
