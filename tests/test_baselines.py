@@ -205,6 +205,7 @@ def test_stopped_training_resumes_from_its_checkpoint(tmp_path: Path, monkeypatc
     if "replay_buffer" in saved or method_name.endswith("her"):  # SAC: the replay buffer travels along
         assert saved["replay_buffer"]["rows"] == saved["env_steps"] and "ent_coef" in saved["optimizers"]
     monkeypatch.setattr(env_class, attr, step)
+    assert saved["curves"]["wall_clock_s"] > 0  # the checkpoint keeps the stopped process's clock
     saved["curves"]["wall_clock_s"] = 1e4  # as if the stopped process had trained for hours
     checkpoint.save(saved)
     started = time.perf_counter()
