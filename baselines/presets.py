@@ -79,7 +79,7 @@ def _obstacle2d() -> dict[str, dict[str, BaselinePreset]]:
         "paper": preset("sac_her", "paper", "Paper values: 1e6 env steps, lr 3e-4, buffer 1e6, batch 16, tau 0.005, "
                         "256-256, HER future with 4 sampled goals (ratio 0.8), exploration phase 1000 episodes "
                         "(1e5 random steps; the reference code uses 1000 steps), goal radius 0.01, 100 train-split tasks. "
-                        "1e6 took 2.0 h of training per seed here (two seeds side by side, ~139 env steps/s)",
+                        "1e6 took 2.0-2.3 h of training per seed here (one seed per core, 119-139 env steps/s)",
                         SACHERConfig(SB3SACConfig(1_000_000, learning_starts=100_000)), 100),
     }
     out["hrl"] = {
