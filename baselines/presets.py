@@ -112,15 +112,16 @@ def _obstacle2d() -> dict[str, dict[str, BaselinePreset]]:
         "default": preset("sol", "default", "SLAP default shortcut data (40 tasks), 2e6 env steps (18 min of training "
                           "here), paper SOL settings otherwise", SOLConfig(2_000_000), slap["default"].num_train_tasks,
                           shortcut_data=True),
-        "paper": preset("sol", "paper", "Paper values: 5e7 env steps (does not fit a few hours here: ~7.5 h per seed; "
-                        "paper_2e7 is the largest budget that does), PPO lr 3e-4, "
+        "paper": preset("sol", "paper", "Paper values: 5e7 env steps (does not fit a session here: ~7.5 h per seed; "
+                        "paper_1e7 is the largest budget that does), PPO lr 3e-4, "
                         "gamma 0.995, GAE 0.98, controller entropy 0.01, skills and options <= 100 steps, training "
                         "episodes 2x the env limit, no controller penalty, SLAP paper shortcut data (10 tasks)",
                         SOLConfig(50_000_000), slap["paper"].num_train_tasks, shortcut_data=True),
-        "paper_2e7": preset("sol", "paper_2e7", "The paper preset with 2e7 env steps instead of 5e7: the largest budget "
-                            "that fits a few hours here (the default run's 2e6 steps took 1,088 s, ~1,840 env steps/s, "
-                            "so 2e7 takes ~3 h per seed and 5e7 ~7.5 h)",
-                            SOLConfig(20_000_000), slap["paper"].num_train_tasks, shortcut_data=True),
+        "paper_1e7": preset("sol", "paper_1e7", "The paper preset with 1e7 env steps instead of 5e7: the largest budget "
+                            "whose seed fits one 3 h session here beside another run (a session need not get the "
+                            "machine back, so a run must end within one; the default run's 2e6 steps took 1,088 s, "
+                            "~1,840 env steps/s, so 1e7 takes ~2 h per seed, 2e7 more than a session)",
+                            SOLConfig(10_000_000), slap["paper"].num_train_tasks, shortcut_data=True),
     }
     out["abstract_subgoals"] = {
         "smoke": preset("abstract_subgoals", "smoke", "CI-sized: SLAP smoke shortcut data, 3 shortcuts x 1k PPO steps, 1 env, "

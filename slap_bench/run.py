@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--env", choices=sorted(ENVS), metavar="ENV", help=f"one of: {', '.join(sorted(ENVS))}")
     parser.add_argument("--preset", default="default", metavar="PRESET",
                         help="smoke | default | paper, and some baselines' own: gpu (3-D envs, physx_cuda), paper_batched, "
-                             "paper_2e7 (see slap_bench/harness/presets.py; baselines: baselines/presets.py)")
+                             "paper_1e7 (see slap_bench/harness/presets.py; baselines: baselines/presets.py)")
     parser.add_argument("--seed", nargs="+", type=_seed, default=[0], metavar="S", help="training seeds")
     parser.add_argument("--split", default="test", help="evaluation split (default: test)")
     parser.add_argument("--task-seeds", nargs="+", type=_seed, default=None, metavar="T",

@@ -175,7 +175,7 @@ def test_list_shows_methods_tracks_envs_splits_and_presets(capsys: pytest.Captur
     assert main(["--list", "--env", "obstacle2d"]) == 0
     out = capsys.readouterr().out
     assert "obstacle_tower" not in out and "  ppo                paper_batched on obstacle2d" in out
-    assert "  sol                paper_2e7 on obstacle2d" in out
+    assert "  sol                paper_1e7 on obstacle2d" in out
 
 
 def test_bad_choice_lists_valid_choices(tmp_path: Path) -> None:
