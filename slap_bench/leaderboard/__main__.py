@@ -1,4 +1,4 @@
-"""``python -m slap_bench.leaderboard``: schema, validate, convert, stats, certify and render submissions.
+"""``python -m slap_bench.leaderboard``: schema, validate, convert, stats, certify, merge and render submissions.
 
 Exit codes: 0 on success (every file valid, certificate passed), 2 otherwise.
 """
@@ -167,6 +167,39 @@ def cmd_certify(args: argparse.Namespace) -> int:
     return EXIT_OK if cert.passed else EXIT_INVALID
 
 
+def cmd_merge(args: argparse.Namespace) -> int:
+    from slap_bench.leaderboard.merge import MergeError, merge_submissions
+    from slap_bench.leaderboard.validate import validate_data, validate_file
+
+    if args.output.exists():
+        _err(f"{args.output} exists; not overwriting it (choose another name)")
+        return EXIT_INVALID
+    sources = []
+    for path in args.files:
+        report = validate_file(path)
+        if not report.valid:
+            for issue in report.errors:
+                print(issue, file=sys.stderr)
+            _err(f"{path}: not a valid submission; nothing merged")
+            return EXIT_INVALID
+        sources.append(report.data)
+    command = " ".join(["python -m slap_bench.leaderboard merge", *map(str, args.files), "-o", str(args.output)])
+    try:
+        merged = merge_submissions(sources, [str(p) for p in args.files], command)
+        report = validate_data(merged, str(args.output))
+        if not report.valid:  # e.g. more seeds than a rule allows: write nothing
+            for issue in report.errors:
+                print(issue, file=sys.stderr)
+            raise MergeError(f"{args.output}: the merged submission is not valid; nothing written")
+        _write_new(args.output, merged)
+    except (MergeError, FileExistsError) as exc:
+        _err(str(exc))
+        return EXIT_INVALID
+    seeds = [r["train_seed"] for r in merged["runs"]]
+    print(f"wrote {args.output} (training seeds {seeds}; uncertified: run certify on it)")
+    return EXIT_OK
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     from slap_bench.leaderboard.render import render
 
@@ -226,6 +259,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--in-place", action="store_true", help="add the certificate to FILE itself (atomic)")
     p.set_defaults(func=cmd_certify)
+
+    p = sub.add_parser(
+        "merge", help="combine submissions that differ only in their training seeds (one run each, say) into one"
+    )
+    p.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="NEW.json", help="write here (must not exist)")
+    p.set_defaults(func=cmd_merge)
 
     p = sub.add_parser("render", help="write leaderboards/README.md and the plots")
     p.add_argument("--root", type=Path, default=Path("leaderboards"))

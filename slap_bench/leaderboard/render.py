@@ -408,6 +408,9 @@ plan and the shortcuts used. `validate` checks the schema and then the rules lis
 `slap_bench/leaderboard/validate.py` (frozen task seeds and their hash, episode counts, plan-length bounds,
 action hashes, unique training seeds, track rules); it exits 0 only if every file is valid. `certify`
 re-executes a seeded sample of episodes on the CPU and records the result, bound to the file's content hash.
+Seeds trained apart (one per machine, or one per session) are one entry after `merge A.json B.json -o NEW.json`,
+which refuses sources that differ in anything but their runs (method, config, code commit, software,
+protocol, hardware) and records each source's hash and command; certify the merged file.
 A method of your own runs under the same harness as `--method module:ClassName`, with its inputs declared
 in a card that sets its track: [`docs/adding_a_method.md`](../docs/adding_a_method.md).
 

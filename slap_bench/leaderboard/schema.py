@@ -99,7 +99,9 @@ class Hardware(_Model):
 class Compute(_Model):
     hardware: Hardware
     train_env_steps: Count = Field(description="env steps of training, summed over runs")
-    wall_clock_s: Seconds = Field(description="wall clock of the whole command (train + eval, all runs)")
+    wall_clock_s: Seconds = Field(
+        description="wall clock of the whole command (train + eval, all runs); merged: summed over the sources"
+    )
 
 
 class ShortcutCounts(_Model):
@@ -157,17 +159,30 @@ class Run(_Model):
     summary: Any = Field(default=None, description="ignored; recomputed from episodes")
 
 
+class MergedSource(_Model):
+    """A submission that ``python -m slap_bench.leaderboard merge`` combined into this one."""
+
+    content_sha256: Sha256 = Field(description="sha256 of the source's canonical JSON without certificate")
+    train_seeds: list[Annotated[int, Field(ge=0)]] = Field(min_length=1)
+    command: str | None = None
+    started_utc: str | None = None
+    wall_clock_s: Seconds | None = None
+
+
 class Provenance(_Model):
     """What the harness recorded about the command (informational)."""
 
     command: str | None = None
     started_utc: str | None = None
-    wall_clock_s: Seconds | None = None
+    wall_clock_s: Seconds | None = Field(default=None, description="of the command; merged: summed over the sources")
     commit: Commit | None = None
     dirty: bool | None = None
     python: str | None = None
     versions: dict[str, str | None] = Field(default_factory=dict)
     hardware: Hardware | None = None
+    merged_from: list[MergedSource] | None = Field(
+        default=None, description="the submissions whose runs this one merges (training seeds made apart)"
+    )
 
 
 class Submitter(_Model):
