@@ -187,7 +187,7 @@ def cmd_merge(args: argparse.Namespace) -> int:
     try:
         merged = merge_submissions(sources, [str(p) for p in args.files], command)
         report = validate_data(merged, str(args.output))
-        if not report.valid:  # e.g. more seeds than a rule allows: write nothing
+        if not report.valid:  # a rule over all runs together: write nothing
             for issue in report.errors:
                 print(issue, file=sys.stderr)
             raise MergeError(f"{args.output}: the merged submission is not valid; nothing written")
