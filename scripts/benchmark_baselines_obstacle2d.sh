@@ -6,7 +6,7 @@
 # (seeds 0-2) and HRL-masked (seeds 0-4); `default` SAC+HER (seeds 0-4), SOL and Abstract HER (seeds 0-2;
 # these two stand until SOL `paper_1e7` and Abstract HER `paper` land).
 # Per seed, one seed per core of this 2-core CPU: ~50-60 min ppo and hrl, ~12 min hrl_masked, 2.0-2.3 h
-# sac_her, ~2 h sol, <= 2 h abstract_subgoals, ~3-4.5 h abstract_her. Every method resumes a stopped run
+# sac_her, ~2 h sol, <= 2 h abstract_subgoals, 2.0-2.2 h abstract_her (seeds 0 and 1). Every method resumes a stopped run
 # from its checkpoint; to use both cores, run one seed per process (`METHOD` and `--seed S` by hand).
 # Seeds run apart (another session or machine, the same commit) are certified each and then made one entry
 # with `python -m slap_bench.leaderboard merge A.json B.json C.json -o ENTRY.json` (certify that too).
