@@ -277,6 +277,47 @@ def test_obstacle2d_success_probe_tells_pushes_from_grasps() -> None:
     assert not_json.returncode == 2 and "file-type" in not_json.stderr
 
 
+def test_sol_controller_probe_reads_finished_and_training_runs(runs: Path, tmp_path: Path) -> None:
+    """``scripts/probe_sol_controller.py`` (docs/baselines.md's evidence for SOL seeds whose controller settled on
+    no-ops): the kinds cover every decision and env step, a training checkpoint with the same weights gives the
+    same tallies as the finished model (its options rebuilt from the run's shortcut data in training's order),
+    and a folder that is no SOL run is refused with the layout named."""
+    import shutil
+
+    import torch
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "probe_sol_controller.py"
+
+    def probe(run: Path, *extra: str) -> dict:
+        out = subprocess.run([sys.executable, str(script), str(run), "--episodes", "2", *extra], capture_output=True,
+                             text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        return json.loads(out.stdout)
+
+    finished = runs / "obstacle2d" / "sol" / "smoke" / "seed0"
+    row = probe(finished)
+    assert row["model"] == "final" and row["trained_env_steps"] >= 3_000
+    assert abs(sum(row["decision_shares"].values()) - 1) < 1e-3 and abs(sum(row["env_step_shares"].values()) - 1) < 1e-3
+    assert 1 <= row["decisions_per_episode"] <= row["env_steps_per_episode"] <= 200
+    assert -row["env_steps_per_episode"] <= row["controller_return_mean"] < 0
+    training = tmp_path / "obstacle2d" / "sol" / "smoke" / "seed0"
+    shutil.copytree(finished / "shortcut_data", training / "shortcut_data")
+    (training / "model").mkdir()
+    net = torch.load(finished / "model" / "policy.pt", weights_only=True)
+    torch.save({"net": net, "env_steps": 1_234, "fingerprint": "test"}, training / "model" / "in_progress.pt")
+    again = probe(training, "--out", str(tmp_path / "probe.json"))
+    assert again["model"] == "in_progress" and again["trained_env_steps"] == 1_234
+    saved = json.loads((tmp_path / "probe.json").read_text())
+    assert saved["measurements"] == [again] and "scripts/probe_sol_controller.py" in saved["provenance"]["command"]
+    drop = ("run", "model", "model_sha256", "trained_env_steps")
+    assert {k: v for k, v in again.items() if k not in drop} == {k: v for k, v in row.items() if k not in drop}
+    bad = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert bad.returncode != 0 and "OUT/<env>/sol/<preset>/seed<S>" in bad.stderr
+    kept = subprocess.run([sys.executable, str(script), str(training), "--out", str(tmp_path / "probe.json")],
+                          capture_output=True, text=True, timeout=300)
+    assert kept.returncode == 2 and "exists" in kept.stderr and json.loads((tmp_path / "probe.json").read_text()) == saved
+
+
 def test_sac_her_model_state_round_trips(tmp_path: Path) -> None:
     """A SAC+HER checkpoint restores the networks, optimizers, entropy coefficient and the HER replay
     buffer into a fresh model, which then trains on (the unfinished episode is closed for HER)."""
