@@ -5,9 +5,10 @@
     python scripts/probe_sol_controller.py RUN0 RUN1 RUN2 --out measurements.json             # with provenance
 
 ``RUN`` is a SOL seed folder (``OUT/<env>/sol/<preset>/seed<S>``). The probe loads ``model/policy.pt`` when
-the run has finished, else ``model/in_progress.pt`` (a run still training), and plays training episodes as
-training does (sampled choices and actions, the preset's training tasks, ``train_episode_factor`` times the
-env's step limit). It prints one JSON line: the success rate, each kind of controller decision's share of the
+the run has finished, else ``model/in_progress.pt`` (a run still training), reports its training so far (env
+steps, episodes and how many succeeded), and plays training episodes as training does (sampled choices and
+actions, the preset's training tasks, ``train_episode_factor`` times the env's step limit). It prints one
+JSON line per run: the success rate, each kind of controller decision's share of the
 decisions and of the env steps (a feasible skill, an infeasible skill's one-step no-op, an option at its
 source, an option called off its source: a one-step no-op), and the mean controller return, discounted once
 per decision as SOL's controller learns it.
@@ -54,8 +55,8 @@ def decision_kind(labels: list[str]) -> str:
 
 
 def load_run(run: Path):
-    """(env name, preset, network state, option triples, env steps trained, which model, its sha256) of a SOL
-    seed folder."""
+    """(env name, preset, network state, option triples, training so far (env steps, episodes, successes),
+    which model, its sha256) of a SOL seed folder."""
     parts = run.resolve().parts
     if len(parts) < 4 or parts[-3] != "sol" or not parts[-1].startswith("seed"):
         raise SystemExit(f"{run} is not a SOL seed folder (expected OUT/<env>/sol/<preset>/seed<S>)")
@@ -72,8 +73,10 @@ def load_run(run: Path):
         types = meta["object_types"]
         options = [(o["id"], parse_atoms(o["source"], types), parse_atoms(o["target"], types)) for o in meta["options"]]
         state = torch.load(model / "policy.pt", map_location="cpu", weights_only=True)
-        trained = json.loads(manifest.read_text())["report"]["env_steps"]["train"]
-        return env_name, presets[preset_name], state, options, int(trained), "final", sha256_file(model / "policy.pt")
+        report = json.loads(manifest.read_text())["report"]
+        history = {"trained_env_steps": int(report["env_steps"]["train"]), "train_episodes": report["train_episodes"],
+                   "train_successes": round(report["train_success_rate"] * report["train_episodes"])}
+        return env_name, presets[preset_name], state, options, history, "final", sha256_file(model / "policy.pt")
     checkpoint = model / "in_progress.pt"
     if not checkpoint.is_file():
         raise SystemExit(f"{run} holds neither a finished model ({manifest}) nor a training checkpoint ({checkpoint})")
@@ -83,12 +86,14 @@ def load_run(run: Path):
     candidates, kept, _ = load_candidates(run / "shortcut_data")
     selected = select_shortcuts(candidates, kept, preset.slap, preset.config.max_options)  # as training selects
     ck = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    return (env_name, preset, ck["net"], [(c.id, c.source, c.target) for c in selected], int(ck["env_steps"]),
-            "in_progress", sha256_file(checkpoint))
+    history = {"trained_env_steps": int(ck["env_steps"]), "train_episodes": int(ck["counters"]["episodes"]),
+               "train_successes": int(ck["counters"]["successes"])}
+    return (env_name, preset, ck["net"], [(c.id, c.source, c.target) for c in selected], history, "in_progress",
+            sha256_file(checkpoint))
 
 
 def probe(run: Path, episodes: int, seed: int) -> dict[str, object]:
-    env_name, preset, state, option_triples, trained, which, digest = load_run(run)
+    env_name, preset, state, option_triples, history, which, digest = load_run(run)
     cfg = preset.config
     factory = ENVS[env_name].system_factory()
     train_seeds = list(get_split(env_name, "train").task_seeds[: preset.num_train_tasks])
@@ -126,7 +131,7 @@ def probe(run: Path, episodes: int, seed: int) -> dict[str, object]:
         successes += int(success)
         returns.append(-sum(n * cfg.gamma ** k for k, n in enumerate(lengths)))
     n_decisions, n_steps = sum(decisions.values()), sum(env_steps.values())
-    return {"run": str(run), "model": which, "model_sha256": digest, "trained_env_steps": trained, "episodes": episodes,
+    return {"run": str(run), "model": which, "model_sha256": digest, **history, "episodes": episodes,
             "success_rate": successes / episodes, "decisions_per_episode": n_decisions / episodes,
             "env_steps_per_episode": n_steps / episodes,
             "decision_shares": {k: round(decisions[k] / n_decisions, 4) for k in KINDS},

@@ -297,6 +297,7 @@ def test_sol_controller_probe_reads_finished_and_training_runs(runs: Path, tmp_p
     finished = runs / "obstacle2d" / "sol" / "smoke" / "seed0"
     row = probe(finished)
     assert row["model"] == "final" and row["trained_env_steps"] >= 3_000
+    assert 0 <= row["train_successes"] <= row["train_episodes"] > 0
     assert abs(sum(row["decision_shares"].values()) - 1) < 1e-3 and abs(sum(row["env_step_shares"].values()) - 1) < 1e-3
     assert 1 <= row["decisions_per_episode"] <= row["env_steps_per_episode"] <= 200
     assert -row["env_steps_per_episode"] <= row["controller_return_mean"] < 0
@@ -304,12 +305,14 @@ def test_sol_controller_probe_reads_finished_and_training_runs(runs: Path, tmp_p
     shutil.copytree(finished / "shortcut_data", training / "shortcut_data")
     (training / "model").mkdir()
     net = torch.load(finished / "model" / "policy.pt", weights_only=True)
-    torch.save({"net": net, "env_steps": 1_234, "fingerprint": "test"}, training / "model" / "in_progress.pt")
+    torch.save({"net": net, "env_steps": 1_234, "counters": {"episodes": 7, "successes": 3}, "fingerprint": "test"},
+               training / "model" / "in_progress.pt")
     again = probe(training, "--out", str(tmp_path / "probe.json"))
     assert again["model"] == "in_progress" and again["trained_env_steps"] == 1_234
+    assert (again["train_episodes"], again["train_successes"]) == (7, 3)
     saved = json.loads((tmp_path / "probe.json").read_text())
     assert saved["measurements"] == [again] and "scripts/probe_sol_controller.py" in saved["provenance"]["command"]
-    drop = ("run", "model", "model_sha256", "trained_env_steps")
+    drop = ("run", "model", "model_sha256", "trained_env_steps", "train_episodes", "train_successes")
     assert {k: v for k, v in again.items() if k not in drop} == {k: v for k, v in row.items() if k not in drop}
     bad = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert bad.returncode != 0 and "OUT/<env>/sol/<preset>/seed<S>" in bad.stderr
