@@ -4,10 +4,12 @@
 # here) does not fit a session: it runs `paper_1e7`, the paper preset at 1e7 steps.
 # Committed so far (leaderboards/obstacle2d/): `paper` PPO, Hierarchical RL, Abstract Subgoals, SAC+HER and
 # Abstract HER (seeds 0-2) and HRL-masked (seeds 0-4); `default` SAC+HER (seeds 0-4), SOL and Abstract HER
-# (seeds 0-2; SOL's stands until `paper_1e7` lands: seed 0 is in measurements/).
+# (seeds 0-2; SOL's stands until `paper_1e7` lands: seed 0 is in measurements/; seeds 1 and 2 settled on
+# no-ops, which train more slowly: see docs/baselines.md).
 # Per seed, one seed per core of this 2-core CPU: ~50-60 min ppo and hrl, ~12 min hrl_masked, 2.0-2.3 h
-# sac_her, ~2.1 h sol, <= 2 h abstract_subgoals, 2.0-2.7 h abstract_her. Every method resumes a stopped run
-# from its checkpoint; to use both cores, run one seed per process (`METHOD` and `--seed S` by hand).
+# sac_her, ~2.1 h sol (projected 4-5 h for a seed that settles on no-ops), <= 2 h abstract_subgoals,
+# 2.0-2.7 h abstract_her. Every method resumes a stopped run from its checkpoint; to use both cores, run one
+# seed per process (`METHOD` and `--seed S` by hand).
 # Seeds run apart (another session or machine, the same commit) are certified each and then made one entry
 # with `python -m slap_bench.leaderboard merge A.json B.json C.json -o ENTRY.json` (certify that too).
 # Usage: bash scripts/benchmark_baselines_obstacle2d.sh [OUT] [METHOD ...]
