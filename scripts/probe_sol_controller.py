@@ -8,8 +8,8 @@
 the run has finished, else ``model/in_progress.pt`` (a run still training), reports its training so far (env
 steps, episodes and how many succeeded), and plays training episodes as training does (sampled choices and
 actions, the preset's training tasks, ``train_episode_factor`` times the env's step limit). It prints one
-JSON line per run: the success rate, each kind of controller decision's share of the
-decisions and of the env steps (a feasible skill, an infeasible skill's one-step no-op, an option at its
+JSON line per run: the success rate, how many controller decisions of each kind it made and their shares of
+the decisions and of the env steps (a feasible skill, an infeasible skill's one-step no-op, an option at its
 source, an option called off its source: a one-step no-op), and the mean controller return, discounted once
 per decision as SOL's controller learns it.
 
@@ -69,11 +69,11 @@ def load_run(run: Path):
     model = run / "model"
     manifest = model / "manifest.json"
     if manifest.is_file():  # finished: the options are recorded beside the weights
-        meta = json.loads(manifest.read_text())["meta"]
+        recorded = json.loads(manifest.read_text())
+        meta, report = recorded["meta"], recorded["report"]
         types = meta["object_types"]
         options = [(o["id"], parse_atoms(o["source"], types), parse_atoms(o["target"], types)) for o in meta["options"]]
         state = torch.load(model / "policy.pt", map_location="cpu", weights_only=True)
-        report = json.loads(manifest.read_text())["report"]
         history = {"trained_env_steps": int(report["env_steps"]["train"]), "train_episodes": report["train_episodes"],
                    "train_successes": round(report["train_success_rate"] * report["train_episodes"])}
         return env_name, presets[preset_name], state, options, history, "final", sha256_file(model / "policy.pt")
@@ -133,7 +133,7 @@ def probe(run: Path, episodes: int, seed: int) -> dict[str, object]:
     n_decisions, n_steps = sum(decisions.values()), sum(env_steps.values())
     return {"run": str(run), "model": which, "model_sha256": digest, **history, "episodes": episodes,
             "success_rate": successes / episodes, "decisions_per_episode": n_decisions / episodes,
-            "env_steps_per_episode": n_steps / episodes,
+            "env_steps_per_episode": n_steps / episodes, "decision_counts": {k: decisions[k] for k in KINDS},
             "decision_shares": {k: round(decisions[k] / n_decisions, 4) for k in KINDS},
             "env_step_shares": {k: round(env_steps[k] / n_steps, 4) for k in KINDS},
             "controller_return_mean": round(float(np.mean(returns)), 2), "gamma": cfg.gamma}

@@ -300,6 +300,7 @@ def test_sol_controller_probe_reads_finished_and_training_runs(runs: Path, tmp_p
     assert 0 <= row["train_successes"] <= row["train_episodes"] > 0
     assert abs(sum(row["decision_shares"].values()) - 1) < 1e-3 and abs(sum(row["env_step_shares"].values()) - 1) < 1e-3
     assert 1 <= row["decisions_per_episode"] <= row["env_steps_per_episode"] <= 200
+    assert sum(row["decision_counts"].values()) == round(2 * row["decisions_per_episode"])
     assert -row["env_steps_per_episode"] <= row["controller_return_mean"] < 0
     training = tmp_path / "obstacle2d" / "sol" / "smoke" / "seed0"
     shutil.copytree(finished / "shortcut_data", training / "shortcut_data")
