@@ -16,7 +16,9 @@ object's features plus a one-hot of the acting policy; its heads are the control
 
 **Rewards.** Option ``k`` gets SLAP's shortcut reward as intrinsic reward: −1 per step, terminal on its
 exact target abstract state. The controller gets the task reward (−1 per env step) summed over each of its
-choices (an SMDP step, discounted once). There is no controller penalty.
+choices (an SMDP step, discounted once). There is no controller penalty. So a failed episode's return is
+least negative when its env steps are spread over the most decisions: a controller that has rarely reached
+the goal can settle on one-step no-ops (measured on Obstacle 2D: ``scripts/probe_sol_controller.py``).
 
 **Returns and update.** Every policy's GAE(λ) runs along its own chain of steps: the controller's from one
 decision to the next; an option's through one call, and on into the next call when the controller picks
