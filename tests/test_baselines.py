@@ -322,6 +322,29 @@ def test_sol_controller_probe_reads_finished_and_training_runs(runs: Path, tmp_p
     assert kept.returncode == 2 and "exists" in kept.stderr and json.loads((tmp_path / "probe.json").read_text()) == saved
 
 
+def test_sol_controller_probe_tells_decision_kinds_from_step_labels() -> None:
+    """The probe's kinds come from the labels ``SOLAgent`` gives its env steps: a no-op of a skill, a no-op of an
+    option called off its source, an option's own steps, and any other (a skill that runs)."""
+    import importlib.util
+
+    import numpy as np
+
+    from slap_bench.baselines.hierarchy import noop_label
+    from slap_bench.baselines.sol import OptionSpec
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "probe_sol_controller.py"
+    spec = importlib.util.spec_from_file_location("probe_sol_controller", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    system = Obstacle2DSystem()
+    op = system.ground_operators[0]
+    option = OptionSpec("abc", frozenset(), frozenset(), np.zeros(1, bool))
+    assert module.decision_kind([noop_label(op)]) == "infeasible skill (no-op)"
+    assert module.decision_kind([f"noop[{option.label}]"]) == "option off its source (no-op)"
+    assert module.decision_kind([option.label] * 3) == "option at its source"
+    assert module.decision_kind([str(op)] * 7) == "feasible skill"
+
+
 def test_sac_her_model_state_round_trips(tmp_path: Path) -> None:
     """A SAC+HER checkpoint restores the networks, optimizers, entropy coefficient and the HER replay
     buffer into a fresh model, which then trains on (the unfinished episode is closed for HER)."""
