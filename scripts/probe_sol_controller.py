@@ -13,7 +13,7 @@ the decisions and of the env steps (a feasible skill, an infeasible skill's one-
 source, an option called off its source: a one-step no-op), and the mean controller return, discounted once
 per decision as SOL's controller learns it.
 
-That return is why a controller that never reaches the goal can settle on no-ops: an episode that fails
+That return is why a controller that rarely reaches the goal can settle on no-ops: an episode that fails
 costs the same env steps whatever the controller picks, but spread over more decisions it is discounted more,
 so 1-step no-ops make the least negative return (-(1 - gamma^n) / (1 - gamma) for n of them).
 """
@@ -73,10 +73,13 @@ def load_run(run: Path):
         meta, report = recorded["meta"], recorded["report"]
         types = meta["object_types"]
         options = [(o["id"], parse_atoms(o["source"], types), parse_atoms(o["target"], types)) for o in meta["options"]]
+        digest = sha256_file(model / "policy.pt")
+        if digest != recorded["files"].get("policy.pt"):  # as ModelStore.finished checks before it loads
+            raise SystemExit(f"{model / 'policy.pt'} does not match the sha256 in {manifest}")
         state = torch.load(model / "policy.pt", map_location="cpu", weights_only=True)
         history = {"trained_env_steps": int(report["env_steps"]["train"]), "train_episodes": report["train_episodes"],
                    "train_successes": round(report["train_success_rate"] * report["train_episodes"])}
-        return env_name, presets[preset_name], state, options, history, "final", sha256_file(model / "policy.pt")
+        return env_name, presets[preset_name], state, options, history, "final", digest
     checkpoint = model / "in_progress.pt"
     if not checkpoint.is_file():
         raise SystemExit(f"{run} holds neither a finished model ({manifest}) nor a training checkpoint ({checkpoint})")

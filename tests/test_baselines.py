@@ -320,6 +320,11 @@ def test_sol_controller_probe_reads_finished_and_training_runs(runs: Path, tmp_p
     kept = subprocess.run([sys.executable, str(script), str(training), "--out", str(tmp_path / "probe.json")],
                           capture_output=True, text=True, timeout=300)
     assert kept.returncode == 2 and "exists" in kept.stderr and json.loads((tmp_path / "probe.json").read_text()) == saved
+    tampered = tmp_path / "tampered" / "obstacle2d" / "sol" / "smoke" / "seed0"
+    shutil.copytree(finished, tampered)
+    (tampered / "model" / "policy.pt").write_bytes(b"not the recorded weights")
+    refused = subprocess.run([sys.executable, str(script), str(tampered)], capture_output=True, text=True, timeout=300)
+    assert refused.returncode != 0 and "does not match the sha256" in refused.stderr
 
 
 def test_sol_controller_probe_tells_decision_kinds_from_step_labels() -> None:
