@@ -2,12 +2,11 @@
 # The learning baselines on Obstacle 2D, 3 training seeds each (the protocol), certified into
 # leaderboard entries: the `paper` preset, except SOL, whose paper budget (5e7 env steps, ~7.5 h per seed
 # here) does not fit a session: it runs `paper_1e7`, the paper preset at 1e7 steps.
-# Committed so far (leaderboards/obstacle2d/): `paper` PPO, Hierarchical RL, Abstract Subgoals, SAC+HER and
-# Abstract HER (seeds 0-2) and HRL-masked (seeds 0-4); `default` SAC+HER (seeds 0-4), SOL and Abstract HER
-# (seeds 0-2; SOL's stands until `paper_1e7` lands: seed 0 is in measurements/; seeds 1 and 2 settled on
-# no-ops, which train more slowly: see docs/baselines.md).
+# Committed (leaderboards/obstacle2d/): `paper` PPO, Hierarchical RL, Abstract Subgoals, SAC+HER and
+# Abstract HER (seeds 0-2) and HRL-masked (seeds 0-4); SOL `paper_1e7` (seeds 0-2; seeds 1 and 2 settled on
+# no-ops: see docs/baselines.md); `default` SAC+HER (seeds 0-4), SOL and Abstract HER (seeds 0-2).
 # Per seed, one seed per core of this 2-core CPU: ~50-60 min ppo and hrl, ~12 min hrl_masked, 2.0-2.3 h
-# sac_her, ~2.1 h sol (projected 4-5 h for a seed that settles on no-ops), <= 2 h abstract_subgoals,
+# sac_her, ~2.2 h sol (5.1 h for a seed that settles on no-ops), <= 2 h abstract_subgoals,
 # 2.0-2.7 h abstract_her. Every method resumes a stopped run from its checkpoint; to use both cores, run one
 # seed per process (`METHOD` and `--seed S` by hand).
 # Seeds run apart (another session or machine, the same commit) are certified each and then made one entry
