@@ -31,14 +31,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from slap_bench.baselines.common import TaskEnv
+from slap_bench.baselines.common import ModelStore, TaskEnv
 from slap_bench.baselines.ppo import observation_dim
 from slap_bench.baselines.presets import baseline_presets
 from slap_bench.baselines.shortcut_data import select_shortcuts
 from slap_bench.baselines.sol import SOLAgent, SOLNetwork, option_specs
 from slap_bench.harness.envs import ENVS
 from slap_bench.harness.splits import get_split
-from slap_bench.io import sha256_file
+from slap_bench.io import CorruptFileError, sha256_file
 from slap_bench.shortcuts.library import load_candidates, parse_atoms
 
 KINDS = ("feasible skill", "infeasible skill (no-op)", "option at its source", "option off its source (no-op)")
@@ -73,13 +73,15 @@ def load_run(run: Path):
         meta, report = recorded["meta"], recorded["report"]
         types = meta["object_types"]
         options = [(o["id"], parse_atoms(o["source"], types), parse_atoms(o["target"], types)) for o in meta["options"]]
-        digest = sha256_file(model / "policy.pt")
-        if digest != recorded["files"].get("policy.pt"):  # as ModelStore.finished checks before it loads
-            raise SystemExit(f"{model / 'policy.pt'} does not match the sha256 in {manifest}")
-        state = torch.load(model / "policy.pt", map_location="cpu", weights_only=True)
+        store = ModelStore(model, "sol", recorded["fingerprint"])  # any settings: the probe takes the run's own
+        try:
+            store.finished()  # format, method and every file's sha256, as a resumed run checks them
+            state = store.load_state("policy.pt")
+        except CorruptFileError as exc:
+            raise SystemExit(str(exc)) from None
         history = {"trained_env_steps": int(report["env_steps"]["train"]), "train_episodes": report["train_episodes"],
                    "train_successes": round(report["train_success_rate"] * report["train_episodes"])}
-        return env_name, presets[preset_name], state, options, history, "final", digest
+        return env_name, presets[preset_name], state, options, history, "final", recorded["files"]["policy.pt"]
     checkpoint = model / "in_progress.pt"
     if not checkpoint.is_file():
         raise SystemExit(f"{run} holds neither a finished model ({manifest}) nor a training checkpoint ({checkpoint})")
