@@ -69,16 +69,20 @@ def load_run(run: Path):
     model = run / "model"
     manifest = model / "manifest.json"
     if manifest.is_file():  # finished: the options are recorded beside the weights
-        recorded = json.loads(manifest.read_text())
-        meta, report = recorded["meta"], recorded["report"]
-        types = meta["object_types"]
-        options = [(o["id"], parse_atoms(o["source"], types), parse_atoms(o["target"], types)) for o in meta["options"]]
-        store = ModelStore(model, "sol", recorded["fingerprint"])  # any settings: the probe takes the run's own
+        try:
+            fingerprint = json.loads(manifest.read_text())["fingerprint"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise SystemExit(f"{manifest} is not a SOL model manifest ({type(exc).__name__}: {exc})") from None
+        store = ModelStore(model, "sol", fingerprint)  # any settings: the probe takes the run's own
         try:
             store.finished()  # format, method and every file's sha256, as a resumed run checks them
             state = store.load_state("policy.pt")
         except CorruptFileError as exc:
             raise SystemExit(str(exc)) from None
+        recorded = store.manifest
+        meta, report = recorded["meta"], recorded["report"]
+        types = meta["object_types"]
+        options = [(o["id"], parse_atoms(o["source"], types), parse_atoms(o["target"], types)) for o in meta["options"]]
         history = {"trained_env_steps": int(report["env_steps"]["train"]), "train_episodes": report["train_episodes"],
                    "train_successes": round(report["train_success_rate"] * report["train_episodes"])}
         return env_name, presets[preset_name], state, options, history, "final", recorded["files"]["policy.pt"]
@@ -90,10 +94,14 @@ def load_run(run: Path):
     preset = presets[preset_name]
     candidates, kept, _ = load_candidates(run / "shortcut_data")
     selected = select_shortcuts(candidates, kept, preset.slap, preset.config.max_options)  # as training selects
-    ck = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    history = {"trained_env_steps": int(ck["env_steps"]), "train_episodes": int(ck["counters"]["episodes"]),
-               "train_successes": int(ck["counters"]["successes"])}
-    return (env_name, preset, ck["net"], [(c.id, c.source, c.target) for c in selected], history, "in_progress",
+    try:  # TrainingCheckpoint.load would also check the settings fingerprint; the probe reads a run of any settings
+        ck = torch.load(checkpoint, map_location="cpu", weights_only=True)
+        state = ck["net"]
+        history = {"trained_env_steps": int(ck["env_steps"]), "train_episodes": int(ck["counters"]["episodes"]),
+                   "train_successes": int(ck["counters"]["successes"])}
+    except Exception as exc:
+        raise SystemExit(f"cannot read the training checkpoint {checkpoint} ({type(exc).__name__}: {exc})") from None
+    return (env_name, preset, state, [(c.id, c.source, c.target) for c in selected], history, "in_progress",
             sha256_file(checkpoint))
 
 

@@ -281,7 +281,8 @@ def test_sol_controller_probe_reads_finished_and_training_runs(runs: Path, tmp_p
     """``scripts/probe_sol_controller.py`` (docs/baselines.md's evidence for SOL seeds whose controller settled on
     no-ops): the kinds cover every decision and env step, a training checkpoint with the same weights gives the
     same tallies as the finished model (its options rebuilt from the run's shortcut data in training's order),
-    and a folder that is no SOL run is refused with the layout named."""
+    a folder that is no SOL run is refused with the layout named, and a tampered or unreadable model, manifest or
+    checkpoint is refused with the file named, not a traceback."""
     import shutil
 
     import torch
@@ -325,6 +326,14 @@ def test_sol_controller_probe_reads_finished_and_training_runs(runs: Path, tmp_p
     (tampered / "model" / "policy.pt").write_bytes(b"not the recorded weights")
     refused = subprocess.run([sys.executable, str(script), str(tampered)], capture_output=True, text=True, timeout=300)
     assert refused.returncode != 0 and "does not match the sha256" in refused.stderr
+    (tampered / "model" / "manifest.json").write_text("{not json")
+    refused = subprocess.run([sys.executable, str(script), str(tampered)], capture_output=True, text=True, timeout=300)
+    assert refused.returncode == 1 and "is not a SOL model manifest (JSONDecodeError" in refused.stderr
+    assert "Traceback" not in refused.stderr
+    (training / "model" / "in_progress.pt").write_bytes(b"not a checkpoint")
+    refused = subprocess.run([sys.executable, str(script), str(training)], capture_output=True, text=True, timeout=300)
+    assert refused.returncode == 1 and "cannot read the training checkpoint" in refused.stderr
+    assert "Traceback" not in refused.stderr
 
 
 def test_sol_controller_probe_tells_decision_kinds_from_step_labels() -> None:
